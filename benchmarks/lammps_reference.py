@@ -21,7 +21,7 @@ LAMMPS model used (everything in SI units)
 
 Conversions (what we pass, from EDEM's inputs)
 ----------------------------------------------
-Contact, per pair of materials (EDEM, DESIGN.md section 4):
+Contact, per pair of materials (EDEM, docs/architecture.md, physics):
   E = 2 G (1 + nu);  1/E* = (1-nu_i^2)/E_i + (1-nu_j^2)/E_j;
   1/G* = 2(2-nu_i)(1+nu_i)/E_i + 2(2-nu_j)(1+nu_j)/E_j.
 - Pot-pot: LAMMPS mixes one material with itself exactly like this (``mix_stiffnessE`` /
@@ -125,7 +125,7 @@ DEFAULT_BOND = {
     "shear_strength": 2.25e4,
     "radius": 1.542e-3,
 }
-#: The paper's pot (DESIGN.md section 2): square frustum, narrow face down, metres; mass in kg.
+#: The paper's pot (docs/architecture.md, reference test): square frustum, narrow face down; metres, kg.
 POT_TOP_EDGE = 0.050
 POT_BOTTOM_EDGE = 0.022
 POT_HEIGHT = 0.050
@@ -198,7 +198,8 @@ def effective_moduli(mat_i: Mapping[str, float], mat_j: Mapping[str, float]) -> 
     """EDEM's effective moduli (E*, G*) in Pa of a contact between two materials ({'shear_modulus',
     'poisson'}).
 
-    1/E* = (1-nu_i^2)/E_i + (1-nu_j^2)/E_j, 1/G* = (2-nu_i)/G_i + (2-nu_j)/G_j (DESIGN.md section 4).
+    1/E* = (1-nu_i^2)/E_i + (1-nu_j^2)/E_j, 1/G* = (2-nu_i)/G_i + (2-nu_j)/G_j
+    (docs/architecture.md, physics).
     """
     e_i = youngs_modulus(mat_i["shear_modulus"], mat_i["poisson"])
     e_j = youngs_modulus(mat_j["shear_modulus"], mat_j["poisson"])

@@ -83,7 +83,7 @@ def _paper_pot(radius, gap, height):
 
 
 def _paper_scene(pos, rad, pairs, density, speed, time_step):
-    """SceneBuilder by hand with the cards' values typed in from DESIGN.md section 2."""
+    """SceneBuilder by hand with the cards' values typed in from docs/architecture.md (reference test)."""
     b = SceneBuilder(gravity=(0.0, 0.0, -G))
     pot = b.add_material("pot", density=density, poisson_ratio=0.38, shear_modulus=1.35e6)
     steel = b.add_material("steel", density=7850.0, poisson_ratio=0.28, shear_modulus=8.2e10)
@@ -104,11 +104,12 @@ def _paper_scene(pos, rad, pairs, density, speed, time_step):
 
 
 def test_same_particles_give_the_same_force_as_the_engine_directly(coarse_drop):
-    # The paper's pot, cards' values typed in from DESIGN.md section 2, built straight through SceneBuilder
-    # with the drop's time step: the largest plate force over every step must be the drop's instantaneous
-    # peak. Positions agree only to round-off (the drop centres on the mass-weighted centre), and the
-    # bonded impact amplifies that: moving every sphere by 1e-16 m moves the peak by 1.3e-5 (measured at
-    # R = 1 mm), so rel 1e-4; a different time step or card value moves it by percents.
+    # The paper's pot, cards' values typed in from docs/architecture.md (reference test), built straight
+    # through SceneBuilder with the drop's time step: the largest plate force over every step must be the
+    # drop's instantaneous peak. Positions agree only to round-off (the drop centres on the mass-weighted
+    # centre), and the bonded impact amplifies that: moving every sphere by 1e-16 m moves the peak by
+    # 1.3e-5 (measured at R = 1 mm), so rel 1e-4; a different time step or card value moves it by
+    # percents.
     result, _, _ = coarse_drop
     s = result.summary
     pos, rad, pairs, density, speed = _paper_pot(2.5e-3, 0.5e-3, 0.35)

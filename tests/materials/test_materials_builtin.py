@@ -1,4 +1,4 @@
-"""The shipped cards hold the values of DESIGN.md section 2 (the paper), with their provenance."""
+"""The shipped cards hold the paper's values (docs/architecture.md, reference test) with their provenance."""
 
 import math
 
@@ -7,8 +7,8 @@ import pytest
 
 from materials import Library
 
-# Values transcribed from DESIGN.md section 2 / the paper; compared exactly because the card must
-# hold the printed numbers (float equality of the same decimal literal is exact).
+# Values transcribed from the paper (docs/architecture.md, reference test); compared exactly because the
+# card must hold the printed numbers (float equality of the same decimal literal is exact).
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +92,7 @@ def test_shape_volume_and_mass(builtin):
     )
     # square frustum h/3 (a^2 + b^2 + a b): 0.05/3 (2.5e-3 + 4.84e-4 + 1.1e-3) = 6.8067e-5 m^3
     assert s.volume == pytest.approx(0.05 / 3 * (0.05**2 + 0.022**2 + 0.05 * 0.022), rel=1e-12)
-    assert s.volume == pytest.approx(6.807e-5, abs=5e-9)  # DESIGN.md's rounded value
+    assert s.volume == pytest.approx(6.807e-5, abs=5e-9)  # the rounded value in the card's density note
     assert pot.density.value * s.volume == pytest.approx(19.75e-3, abs=5e-6)  # 19.75 g
 
 

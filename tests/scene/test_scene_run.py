@@ -235,7 +235,8 @@ def test_card_scene_records_the_cards_and_their_hashes(tmp_path):
     assert json.loads(result.stdout)["cards"] == r.attrs["card_hashes"]
     resolved = r.spec["resolved"]
     inter = {tuple(i["materials"]): i for i in resolved["interactions"]}
-    # the interactions come from the cards: the paper's calibrated values (DESIGN.md section 2)
+    # the interactions come from the cards: the paper's calibrated values
+    # (docs/architecture.md, reference test)
     assert (
         inter[("pot", "steel")]["static_friction"] == 0.79 and inter[("pot", "steel")]["restitution"] == 0.225
     )

@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from materials import MaterialCard
 from workbench.devices import check_device
 
-#: The paper's reference test (DESIGN.md section 2), used where a card is silent.
+#: The paper's reference test (docs/architecture.md, reference test), used where a card is silent.
 PAPER_HEIGHT_MM = 350.0
 PAPER_FRAME_RATE_HZ = 100.0
 PAPER_SHAPE_MM = (50.0, 22.0, 50.0)  # top edge, bottom edge, height of the frustum
