@@ -1,4 +1,4 @@
-"""Peak-force measurement models on a wall's force record (DESIGN.md section 6).
+"""Peak-force measurement models on a wall's force record (docs/architecture.md, measurement models).
 
 The engine reports, at every output ``i`` (times ``t_i = i * output_interval``, ``t_0 = 0``):
 the largest normal force over the steps since the previous output, the force at the output

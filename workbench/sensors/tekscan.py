@@ -158,7 +158,7 @@ def read_tekscan(
     ``sensel_impulse`` (n_out, n, n) N s: the normal impulse each sensel received between output
     ``i - 1`` and output ``i`` (row 0, at t = 0, is zero); ``output_interval`` s. The frame period must
     be a whole multiple of the output interval. ``window`` s: what each frame averages over, ending at the
-    frame's time; None (the model of DESIGN.md section 6): the whole frame period; one output interval:
+    frame's time; None (the frame-average model): the whole frame period; one output interval:
     a near-instantaneous scan at the frame rate (a diagnostic variant, not a card measurement model).
     """
     spec = spec or TekscanSpec()
