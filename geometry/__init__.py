@@ -6,13 +6,14 @@ Knows nothing of the solver: everything returned is numpy or trimesh, in SI unit
 from geometry import kinematics, parts, primitives
 from geometry.errors import MeshError
 from geometry.mesh_io import load_mesh, save_stl
-from geometry.packing import PACKINGS, Packing, bond_candidates, fill_solid
+from geometry.packing import ASSEMBLIES, PACKINGS, Packing, bond_candidates, fill_solid
 from geometry.pose import Pose
 from geometry.units import UNITS
 from geometry.validate import MeshReport, inspect_mesh, repair_mesh, require_watertight
 
 __all__ = [
-    "MeshError", "MeshReport", "PACKINGS", "Packing", "Pose", "UNITS", "bond_candidates", "fill_solid",
+    "ASSEMBLIES", "MeshError", "MeshReport", "PACKINGS", "Packing", "Pose", "UNITS", "bond_candidates",
+    "fill_solid",
     "inspect_mesh", "kinematics", "load_mesh", "parts", "primitives", "repair_mesh", "require_watertight",
     "save_stl",
 ]

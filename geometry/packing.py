@@ -2,6 +2,14 @@
 
 All lengths in metres. The result lists bond candidates: pairs closer than the sum of their
 contact radii (EDEM's rule for forming bonds).
+
+Two ways to assemble a bonded body (``assembly``):
+
+- ``touching``: spheres packed at the physical radius R; bonded neighbours touch, so Hertz-Mindlin acts
+  between them from the first micron of compression.
+- ``gapped``: spheres packed at the contact radius Rc > R (as EDEM users build bonded bodies), the physical
+  radius R smaller; bonds form between overlapping contact spheres while the physical spheres sit
+  2 (Rc - R) apart, so the soft bonds carry the load until the gaps close.
 """
 
 from __future__ import annotations
@@ -17,9 +25,11 @@ from geometry.distance import SolidDistance
 from geometry.errors import MeshError
 from geometry.validate import require_watertight
 
-__all__ = ["Packing", "fill_solid", "bond_candidates", "PACKINGS", "INSIDE_TOLERANCE"]
+__all__ = ["Packing", "fill_solid", "bond_candidates", "PACKINGS", "ASSEMBLIES", "INSIDE_TOLERANCE"]
 
 PACKINGS = ("simple_cubic", "fcc", "hcp", "random")
+#: How a bonded body is assembled: spheres packed at the physical or at the contact radius.
+ASSEMBLIES = ("touching", "gapped")
 
 #: A sphere counts as wholly inside when its centre's distance to the surface is at least
 #: R (1 - INSIDE_TOLERANCE): lattice nodes lying exactly one radius from a face (the bottom
@@ -34,16 +44,18 @@ MAX_PARTICLES = 5_000_000
 class Packing:
     """Spheres packed inside a solid.
 
-    positions: (n, 3) sphere centres, m. radii: (n,) m. contact_radii: (n,) m.
+    positions: (n, 3) sphere centres, m. radii: (n,) physical radii, m. contact_radii: (n,) m.
     bond_pairs: (m, 2) int64 index pairs (i < j) closer than the sum of their contact radii.
-    solid_fraction: sphere volume / solid volume (dimensionless).
+    assembly: "touching" | "gapped" (see the module docstring).
+    solid_fraction: physical sphere volume / solid volume (dimensionless).
     mesh_volume: volume of the solid, m^3.
     packed_volume: volume the packing stands for, m^3: particle count x volume per particle of
       the ideal lattice (for random packings: sphere volume / the solid fraction measured in
       the core, two diameters away from the walls).
     volume_deviation: (packed_volume - mesh_volume) / mesh_volume (dimensionless), how much of
       the shape the packing misses (negative) or overfills.
-    max_overlap: deepest overlap between two spheres, m (0 for lattices).
+    max_overlap: deepest overlap between two packed spheres (physical spheres when touching,
+      contact spheres when gapped), m (0 for lattices).
     """
 
     positions: np.ndarray
@@ -57,6 +69,7 @@ class Packing:
     packed_volume: float
     volume_deviation: float
     max_overlap: float = 0.0
+    assembly: str = "touching"
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -67,11 +80,19 @@ class Packing:
     def bond_count(self) -> int:
         return int(len(self.bond_pairs))
 
+    @property
+    def unbonded_count(self) -> int:
+        """Particles with no bond candidate (they would float free in a bonded body)."""
+        bonded = np.zeros(self.particle_count, dtype=bool)
+        bonded[self.bond_pairs.reshape(-1)] = True
+        return int((~bonded).sum())
+
     def summary(self) -> dict:
         """JSON-able numbers (SI) describing the packing (None where a value is undefined)."""
         out = {
-            "packing": self.packing, "seed": self.seed, "particle_count": self.particle_count,
-            "bond_candidate_count": self.bond_count, "radius_min_m": float(self.radii.min()),
+            "packing": self.packing, "assembly": self.assembly, "seed": self.seed,
+            "particle_count": self.particle_count, "bond_candidate_count": self.bond_count,
+            "unbonded_count": self.unbonded_count, "radius_min_m": float(self.radii.min()),
             "radius_max_m": float(self.radii.max()), "contact_radius_max_m": float(self.contact_radii.max()),
             "mesh_volume_m3": self.mesh_volume, "solid_fraction": self.solid_fraction,
             "packed_volume_m3": self.packed_volume, "volume_deviation": self.volume_deviation,
@@ -100,12 +121,14 @@ def bond_candidates(positions: np.ndarray, contact_radii: np.ndarray) -> np.ndar
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
-def _check_args(particle_radius, packing, contact_radius, radius_spread):
+def _check_args(particle_radius, packing, contact_radius, radius_spread, assembly):
     r = float(particle_radius)
     if not np.isfinite(r) or r <= 0:
         raise MeshError(f"particle_radius must be a positive length in metres, got {particle_radius!r}")
     if packing not in PACKINGS:
         raise MeshError(f"packing must be one of {', '.join(PACKINGS)}; got {packing!r}")
+    if assembly not in ASSEMBLIES:
+        raise MeshError(f"assembly must be one of {', '.join(ASSEMBLIES)}; got {assembly!r}")
     rc = r if contact_radius is None else float(contact_radius)
     if not np.isfinite(rc) or rc < r:
         raise MeshError(
@@ -126,33 +149,38 @@ def fill_solid(
     seed: int = 0,
     radius_spread: float = 0.0,
     target_solid_fraction: float | None = None,
+    assembly: str = "touching",
 ) -> Packing:
     """Fill a watertight solid (m) with spheres lying wholly inside it.
 
-    particle_radius: sphere radius R (m); for a size distribution, the mean radius.
+    particle_radius: physical sphere radius R (m); for a size distribution, the mean radius.
     packing: "simple_cubic" | "fcc" | "hcp" (lattices, deterministic) | "random" (dense random
       packing, deterministic for a seed; see `geometry.random_packing`).
     contact_radius: contact radius for bond candidates (m, >= R; default R). With a size
       distribution each sphere gets contact radius r_i x contact_radius / particle_radius.
     seed: random seed (random packing only). radius_spread: radii uniform in R (1 +- spread),
       0 <= spread < 0.5 (random packing only). target_solid_fraction: random packing only.
+    assembly: "touching" packs the spheres at R; "gapped" packs them at the contact radius Rc and
+      gives them the physical radius R (module docstring).
 
-    A sphere is kept when the signed distance of its centre to the surface is >= R
-    (1 - INSIDE_TOLERANCE). Lattice simple cubic: x, y = i 2R around the axis of the solid's
-    bounding box, z = (k + 1/2) 2R above its lowest point.
+    With P the packing radius (R touching, Rc gapped), a sphere is kept when the signed distance of
+    its centre to the surface is >= P (1 - INSIDE_TOLERANCE). Lattice simple cubic: x, y = i 2P
+    around the axis of the solid's bounding box, z = (k + 1/2) 2P above its lowest point.
     """
-    r, rc, spread = _check_args(particle_radius, packing, contact_radius, radius_spread)
+    r_physical, rc, spread = _check_args(particle_radius, packing, contact_radius, radius_spread, assembly)
+    r = rc if assembly == "gapped" else r_physical  # the packing radius
+    r_name = "contact_radius" if assembly == "gapped" else "particle_radius"
     require_watertight(solid, "the solid")
     distance = SolidDistance(solid)
     mesh_volume = float(abs(solid.volume))
     lower, upper = np.asarray(solid.bounds[0]), np.asarray(solid.bounds[1])
     if 2 * r > np.min(upper - lower):
         raise MeshError(
-            f"particle_radius {r} m is too large: the solid is only {np.min(upper - lower)} m thick")
+            f"{r_name} {r} m is too large: the solid is only {np.min(upper - lower)} m thick")
     estimate = mesh_volume / (8.0 * r**3)
     if estimate > MAX_PARTICLES:
         raise MeshError(
-            f"particle_radius {r} m would need about {estimate:.3g} particles for a solid of "
+            f"{r_name} {r} m would need about {estimate:.3g} particles for a solid of "
             f"{mesh_volume:.4g} m^3 (limit {MAX_PARTICLES:g}); check the radius and the mesh units")
     notes: list[str] = []
     max_overlap = 0.0
@@ -179,13 +207,14 @@ def fill_solid(
     if len(positions) == 0:
         raise MeshError(f"no sphere of radius {r} m fits wholly inside the solid")
     contact_radii = radii * (rc / r)
+    radii = radii * (r_physical / r)  # gapped: the packed spheres shrink to the physical radius
     sphere_volume = float(np.sum(4.0 / 3.0 * np.pi * radii**3))
     return Packing(
         positions=positions, radii=radii, contact_radii=contact_radii,
         bond_pairs=bond_candidates(positions, contact_radii), packing=packing, seed=int(seed),
         mesh_volume=mesh_volume, solid_fraction=sphere_volume / mesh_volume,
         packed_volume=float(packed_volume), volume_deviation=float(packed_volume / mesh_volume - 1.0),
-        max_overlap=float(max_overlap), notes=notes,
+        max_overlap=float(max_overlap), notes=notes, assembly=assembly,
     )
 
 

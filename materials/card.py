@@ -21,6 +21,7 @@ from pydantic import (
     PrivateAttr,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -69,7 +70,14 @@ class Interaction(BaseModel):
 
 
 class ParticleModel(BaseModel):
-    """The sphere model the card's parameters were set for (a model choice, not a material property)."""
+    """The sphere model the card's parameters were set for (a model choice, not a material property).
+
+    ``assembly`` says how the bonded body is built: ``touching`` (spheres packed at the physical radius;
+    bonded neighbours touch) or ``gapped`` (packed at the contact radius, physical spheres smaller; bonded
+    neighbours sit 2 (contact_radius - particle_radius) apart, as in EDEM's bonded bodies). Cards written
+    before the field existed are ``touching``; that default is left out of the card's JSON so their
+    content hashes stay as released.
+    """
 
     model_config = _FROZEN
 
@@ -77,6 +85,11 @@ class ParticleModel(BaseModel):
     contact_radius: float = Field(description="radius within which bonds form, m; >= particle_radius")
     packing: Literal["simple_cubic", "fcc", "hcp", "random"] = Field(
         description="how spheres fill the body (the names geometry.fill_solid takes)"
+    )
+    assembly: Literal["touching", "gapped"] = Field(
+        default="touching",
+        description="'touching': packed at particle_radius; 'gapped': packed at contact_radius, physical "
+        "spheres of particle_radius (bonds bridge the gaps)",
     )
     density_scaling: Literal["match_bulk_mass", "none"] = Field(
         description="'match_bulk_mass': particle density scaled so the packed assembly has the body's "
@@ -90,6 +103,13 @@ class ParticleModel(BaseModel):
     def _metres(cls, x: float, info: Any) -> float:
         check_length(info.field_name, x)
         return x
+
+    @model_serializer(mode="wrap")
+    def _omit_default_assembly(self, handler):
+        data = handler(self)
+        if data.get("assembly") == "touching":
+            del data["assembly"]
+        return data
 
     @model_validator(mode="after")
     def _contact_not_smaller(self) -> ParticleModel:

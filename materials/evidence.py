@@ -14,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from materials.versions import NAME_PATTERN, VERSION_PATTERN
 
-MeasurementModel = Literal["tekscan", "instantaneous", "sampled"]
+MeasurementModel = Literal["tekscan", "tekscan_frame_average", "instantaneous", "sampled"]
 DATE_PATTERN = r"^\d{4}(-\d{2}(-\d{2})?)?$"
 
 

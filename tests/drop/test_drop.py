@@ -32,7 +32,7 @@ def test_momentum_balance(coarse_drop):
     assert np.max(np.linalg.norm(lhs - rhs, axis=1)) <= 0.01 * scale
 
 
-def test_tekscan_peak_is_the_frame_average_of_the_plate_impulse(coarse_drop):
+def test_tekscan_frame_average_is_the_frame_average_of_the_plate_impulse(coarse_drop):
     # By hand, from /walls/plate/impulse only: for each frame phase, frames of 10 ms whose boundaries fall at
     # phase + j * 10 ms; frame force = (I(end) - I(start)) / 10 ms with I = 0 before the run starts; the
     # peak is the largest frame that ends within the record. Without saturation and with every contact on
@@ -47,15 +47,15 @@ def test_tekscan_peak_is_the_frame_average_of_the_plate_impulse(coarse_drop):
     period = 0.01
     sensor = r.groups["sensor"].arrays
     hand = []
-    for phase, peak in zip(sensor["phase"], sensor["peak_force"], strict=True):
+    for phase, peak in zip(sensor["phase"], sensor["frame_average_peak_force"], strict=True):
         bounds = np.arange(phase - period, t[-1] + 1e-9, period)
         impulse = np.where(bounds <= 0.0, 0.0, np.interp(bounds, t, normal_impulse))
         frames = np.diff(impulse) / period
         hand.append(frames.max())
         assert peak == pytest.approx(frames.max(), rel=1e-9, abs=1e-12)
     assert len(hand) == 100  # 10 ms frames stepped at the 0.1 ms output interval
-    assert s["peak_force_N"]["tekscan"] == pytest.approx(np.mean(hand), rel=1e-9)
-    assert s["tekscan_phases_N"]["max"] == pytest.approx(max(hand), rel=1e-9)
+    assert s["peak_force_N"]["tekscan_frame_average"] == pytest.approx(np.mean(hand), rel=1e-9)
+    assert s["tekscan_frame_average_phases_N"]["max"] == pytest.approx(max(hand), rel=1e-9)
     # the frame average can never exceed the total impulse over one frame period
     assert max(hand) <= normal_impulse[-1] / period + 1e-9
 
@@ -66,15 +66,24 @@ def test_sampled_and_instantaneous_models_from_the_file(coarse_drop):
     plate = r.walls["plate"]
     s = result.summary["peak_force_N"]
     assert s["instantaneous"] == pytest.approx(np.max(plate.peak_normal_force), rel=1e-12)
-    # sampled every 1 ms = every 10th output of the force at the output step
-    assert s["sampled"] == pytest.approx(np.max(-plate.force[::10, 2]), rel=1e-12)
-    assert s["sampled"] <= s["instantaneous"]
+    # sampled every 1 ms = every 10th output of the force at the output step, for each of the 10 save phases
+    by_phase = [np.max(-plate.force[p::10, 2]) for p in range(10)]
+    phases = result.summary["sampled_phases_N"]
+    assert phases["phase0"] == pytest.approx(by_phase[0], rel=1e-12)
+    assert s["sampled"] == pytest.approx(np.mean(by_phase), rel=1e-12)
+    assert (phases["min"], phases["max"]) == pytest.approx((min(by_phase), max(by_phase)), rel=1e-12)
+    assert max(by_phase) <= s["instantaneous"]
+    np.testing.assert_allclose(r.groups["sensor"].arrays["sampled_peak_force"], by_phase, rtol=1e-12)
 
 
 def _paper_pot(radius, gap, height):
-    """The paper's pot built by hand: positions (m), radii, bonds, particle density, start speed."""
+    """The paper's pot built by hand as the built-in card's gapped lattice (packed at the contact radius
+    1.1 R, physical radius R): positions (m), radii, bonds, particle density, start speed."""
     solid = primitives.frustum(top_edge=0.050, bottom_edge=0.022, height=0.050)
-    pk = fill_solid(solid, particle_radius=radius, packing="simple_cubic", contact_radius=1.05 * radius)
+    pk = fill_solid(
+        solid, particle_radius=radius, packing="simple_cubic", contact_radius=1.1 * radius, assembly="gapped"
+    )
+    assert np.all(pk.radii == radius) and pk.unbonded_count == 0
     volume = 0.050 / 3.0 * (0.050**2 + 0.022**2 + 0.050 * 0.022)  # frustum, 6.807e-5 m^3
     density = 290.2 * volume / np.sum(4.0 / 3.0 * np.pi * pk.radii**3)  # pot mass 19.75 g
     pos = pk.positions - pk.positions.mean(axis=0)
@@ -156,15 +165,17 @@ def test_recording_reads_back(coarse_drop):
 
 @pytest.mark.slow
 def test_default_drop_peak_is_the_engines_for_the_same_particles():
-    # The default drop (R = 1 mm, 7641 spheres, 21544 bonds), one sensor frame after touch-down (~10 s),
-    # against the same particles built straight through SceneBuilder and run for 3 ms, past the peak
-    # (tolerance: see the test above).
+    # The default drop (R = 1 mm packed at 1.1 mm: 5294 spheres, 14777 bonds), one sensor frame after
+    # touch-down (~10 s), against the same particles built straight through SceneBuilder and run to just
+    # past the peak (tolerance: see the test above).
     result = run_drop(DropConfig(after_impact_ms=10.0), progress=False)
     s = result.summary
-    assert s["particle_count"] == 7641 and s["bond_count"] == 21544  # docs/interfaces.md section 3
-    assert s["peak_time_s"]["instantaneous"] < 3e-3
+    assert s["particle_count"] == 5294 and s["bond_count"] == 14777  # simple cubic at 1.1 mm
+    assert s["assembly"] == "gapped" and s["unbonded_particle_count"] == 0
+    peak_time = s["peak_time_s"]["instantaneous"]
+    assert peak_time < 10e-3
     pos, rad, pairs, density, speed = _paper_pot(1e-3, 0.5e-3, 0.35)
     model = _paper_scene(pos, rad, pairs, density, speed, s["time_step_s"])
-    frames = Simulation(model).run(3e-3, 1e-4)
+    frames = Simulation(model).run(math.ceil(peak_time / 1e-4) * 1e-4 + 2e-4, 1e-4)
     direct = max(float(f.wall_peak_normal_force[0]) for f in frames)
     assert s["peak_force_N"]["instantaneous"] == pytest.approx(direct, rel=1e-4)

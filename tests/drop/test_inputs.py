@@ -68,8 +68,16 @@ def test_run_refuses_bad_input_before_simulating(tmp_path, no_simulation):
         run_drop(DropConfig(after_impact_ms=5.0))
     with pytest.raises(DropError, match=r"^start_gap_mm"):
         run_drop(DropConfig(height_mm=0.2))  # below the 0.5 mm ballistic start gap
+    with pytest.raises(DropError, match=r"^contact_radius_mm: 13.2 mm is too large"):
+        run_drop(DropConfig(particle_radius_mm=12.0))  # the card's gapped pot is packed at 1.1 x 12 mm
     with pytest.raises(DropError, match=r"^particle_radius_mm: .*too large"):
-        run_drop(DropConfig(particle_radius_mm=12.0))
+        run_drop(DropConfig(particle_radius_mm=12.0, assembly="touching"))
+    with pytest.raises(DropError, match=r"^contact_radius_mm: 1.5 mm is below the particle radius"):
+        run_drop(DropConfig(particle_radius_mm=2.0, contact_radius_mm=1.5))
+    with pytest.raises(DropError, match=r"^assembly: 'gapped' needs a contact radius above"):
+        run_drop(DropConfig(particle_radius_mm=2.0, contact_radius_mm=2.0))
+    with pytest.raises(DropError, match=r"^scan_time_ms: 12 ms is longer than one sensor frame"):
+        run_drop(DropConfig(scan_time_ms=12.0))
     with pytest.raises(DropError, match=r"^time_step_s: .*divide"):
         run_drop(DropConfig(time_step_s=3e-6))
     with pytest.raises(DropError, match=r"^device: 'tpu'"):
@@ -139,9 +147,9 @@ def test_replicate_seeds_turn_the_lattice_but_keep_the_mass():
 
 def test_in_memory_card_is_used_as_given():
     lib = Library()
-    card = lib.resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="1.0.1", note="test")
+    card = lib.resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="2.0.1", note="test")
     rd = resolve(DropConfig(card=card, particle_radius_mm=2.5), lib)
-    assert rd.pot.ref == "sunflower-pot-50@1.0.1" and rd.pot.bond.radius.value == 1.4e-3
+    assert rd.pot.ref == "sunflower-pot-50@2.0.1" and rd.pot.bond.radius.value == 1.4e-3
     assert rd.measurement_model == "tekscan" and rd.target_force == 11.78
     cfg = DropConfig(card=card)
     assert pickle.loads(pickle.dumps(cfg)) == cfg  # the calibration ships configs to worker processes

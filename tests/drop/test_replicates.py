@@ -17,13 +17,13 @@ SHORT = dict(particle_radius_mm=2.5, after_impact_ms=10.0)  # one 100 Hz frame a
 
 
 def test_replicates_run_in_workers_with_an_in_memory_card(tmp_path):
-    card = Library().resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="1.0.1", note="test")
+    card = Library().resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="2.0.1", note="test")
     cfg = DropConfig(card=card, replicates=2, workers=2, **SHORT)
     res = run_drop(cfg, out=tmp_path / "r.h5", progress=False)
     assert [p.name for p in res.out] == ["r-1.h5", "r-2.h5"] and all(p.exists() for p in res.out)
     reps = res.replicates
     assert [r["seed"] for r in reps] == [0, 1]
-    assert all(r["card"] == "sunflower-pot-50@1.0.1" for r in reps)  # the derived card reached the workers
+    assert all(r["card"] == "sunflower-pot-50@2.0.1" for r in reps)  # the derived card reached the workers
     assert reps[0]["lattice_turn_deg"] == 0.0 and reps[1]["lattice_turn_deg"] > 0.0
     stats = res.summary["replicates"]["statistics"]["peak_force_N"]["instantaneous"]
     values = [r["peak_force_N"]["instantaneous"] for r in reps]
@@ -46,11 +46,19 @@ def test_cli_prints_json_and_a_table(tmp_path):
     result = CliRunner().invoke(drop, [*args, "--json"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)  # stdout carries the JSON only
-    assert set(summary["peak_force_N"]) == {"instantaneous", "sampled", "tekscan"}
-    assert summary["card"] == "sunflower-pot-50@1.0.0" and summary["target_N"] == 11.78
+    assert set(summary["peak_force_N"]) == {"instantaneous", "sampled", "tekscan", "tekscan_frame_average"}
+    assert summary["card"] == "sunflower-pot-50@2.0.0" and summary["target_N"] == 11.78
+    # the headline compares under the model the card's calibration matched, the target's model beside it
+    assert (summary["measurement_model"], summary["target_measurement_model"]) == ("sampled", "tekscan")
+    errors = summary["relative_error_by_model_pct"]
+    assert summary["relative_error_pct"] == errors["sampled"]
+    assert errors["sampled"] == pytest.approx(100 * (summary["peak_force_N"]["sampled"] / 11.78 - 1), rel=1e-12)
+    assert set(errors) == set(summary["peak_force_N"])
     result = CliRunner().invoke(drop, [*args, "--rrd", str(tmp_path / "d.rrd")])
     assert result.exit_code == 0, result.output
     assert "peak force, instantaneous (N)" in result.stdout
+    headline = " ".join(result.stdout.split())
+    assert "(sampled, the model the card's calibration matched) against the measured 11.78 N (tekscan)" in headline
     assert "rerun " in result.stdout and (tmp_path / "d.rrd").exists()
 
 
@@ -60,7 +68,8 @@ def test_simulated_fall_meets_the_plate_as_the_ballistic_start_does():
     # starts within a step. At the automatic step (19 us here) that moves the instantaneous peak by ~2 %,
     # so the step is set to 5 us, where the two agree to 1e-4 (measured); the bar is 0.5 % (1 % for the
     # frame averages, which also shift by the sub-interval offset of the frame grid).
-    common = dict(height_mm=5.0, time_step_s=5e-6, **SHORT)
+    # (the touching pot: this compares two starts of one fall, not pot models)
+    common = dict(height_mm=5.0, time_step_s=5e-6, assembly="touching", **SHORT)
     ballistic = run_drop(DropConfig(**common), progress=False).summary
     simulated = run_drop(DropConfig(free_fall="simulate", **common), progress=False).summary
     assert simulated["time_since_release_at_start_s"] == 0.0
@@ -69,7 +78,7 @@ def test_simulated_fall_meets_the_plate_as_the_ballistic_start_does():
     assert simulated["peak_force_N"]["instantaneous"] == pytest.approx(
         ballistic["peak_force_N"]["instantaneous"], rel=0.005
     )
-    assert simulated["peak_force_N"]["tekscan"] == pytest.approx(
-        ballistic["peak_force_N"]["tekscan"], rel=0.01
+    assert simulated["peak_force_N"]["tekscan_frame_average"] == pytest.approx(
+        ballistic["peak_force_N"]["tekscan_frame_average"], rel=0.01
     )
     assert simulated["impulse_Ns"] == pytest.approx(ballistic["impulse_Ns"], rel=0.005)

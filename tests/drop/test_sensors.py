@@ -54,7 +54,7 @@ def test_tekscan_total_equals_frame_average_without_saturation():
     inc = np.zeros((n_out, 44, 44))
     # a 4 ms contact spread over a 4 x 4 patch, well below saturation (sensel limit 5.6 N mean)
     inc[20:60, 20:24, 20:24] = rng.uniform(0.0, 1e-4, size=(40, 4, 4))
-    reading = read_tekscan(inc, DT, spec)
+    reading = read_tekscan(inc, DT, spec, reading="frame_average")
     total = np.cumsum(inc.sum(axis=(1, 2)))
     assert reading.phase.size == 100
     for p in (0, 17, 99):
@@ -73,11 +73,16 @@ def test_tekscan_sensel_saturates():
     inc = np.zeros((101, 44, 44))
     inc[5, 10, 10] = 1.0  # 1 N s in one sensel: 100 N mean over a 10 ms frame, far above range
     inc[5, 11, 10] = 1e-3  # 0.1 N mean: 3.2 kPa, in range
-    reading = read_tekscan(inc, DT, spec)
+    reading = read_tekscan(inc, DT, spec, reading="frame_average")
     cap = spec.saturation_pressure * spec.sensel_area  # 0.179 MPa * 31.2 mm^2 = 5.59 N
     assert reading.saturated
     assert reading.max_sensel_pressure == pytest.approx(spec.saturation_pressure)
     assert reading.peak_force.max() == pytest.approx(cap + 0.1, rel=1e-12)
+    # read by multiplexing (an instant scan), both sensels carry their 0.1 ms means: 10 kN and 10 N, the
+    # first capped at 5.59 N, the second at 5.59 N as well
+    # (the frame starting at output 4 reads output 5; it must end inside the record, so pad it to 20 ms)
+    snap = read_tekscan(np.concatenate([inc, np.zeros((100, 44, 44))]), DT, TekscanSpec(scan_time=0.0))
+    assert snap.saturated and snap.peak_force.max() == pytest.approx(2 * cap, rel=1e-12)
 
 
 def test_binner_sorts_points_into_sensels():
@@ -105,16 +110,57 @@ def test_spec_rejects_bad_values():
         read_tekscan(np.zeros((10, 44, 44)), 3e-3)  # 10 ms is not a multiple of 3 ms
 
 
-def test_tekscan_scan_window_reads_the_force_at_the_frame_instants():
-    # A 1-output window: each frame is the mean force over the 0.1 ms before its instant. A 12 N box from
-    # 4 to 7 ms is seen by the frames of phases whose instant falls inside it (phase steps 41..70), missed
-    # by all others; the full-frame average of the same record is 3.6 N whatever the phase.
+def _box_record():
+    """A 12 N box load from 4 to 7 ms (outputs 41..70) on sensel rows 5 and 6, columns 5 and 6 (3 N each)."""
     inc = np.zeros((301, 44, 44))
     inc[41:71, 5:7, 5:7] = 3.0 * DT  # 3 N per sensel, below the 5.6 N saturation
-    scan = read_tekscan(inc, DT, window=DT)
-    expected = np.where((np.arange(100) >= 41) & (np.arange(100) <= 70), 12.0, 0.0)
-    np.testing.assert_allclose(scan.peak_force, expected, atol=1e-12)
-    full = read_tekscan(inc, DT)
-    assert full.peak_force.max() == pytest.approx(3.6, rel=1e-12)
-    with pytest.raises(ValueError, match="window"):
-        read_tekscan(inc, DT, window=0.02)
+    return inc
+
+
+def test_multiplexed_snapshot_with_an_instant_scan_reads_the_force_at_the_frame_start():
+    # scan_time 0: every row is read in the first output interval of its frame. A frame starting at output s
+    # reads inc[s + 1], so frames of phase p (s = p mod 100) see the 12 N box for p = 40..69 and nothing
+    # otherwise; the frame average of the same record is 3.6 N (the box's impulse / 10 ms) at most.
+    inc = _box_record()
+    # (the frame starting at output 4 reads output 5; it must end inside the record, so pad it to 20 ms)
+    snap = read_tekscan(np.concatenate([inc, np.zeros((100, 44, 44))]), DT, TekscanSpec(scan_time=0.0))
+    expected = np.where((np.arange(100) >= 40) & (np.arange(100) <= 69), 12.0, 0.0)
+    np.testing.assert_allclose(snap.peak_force, expected, atol=1e-12)
+    averaged = read_tekscan(inc, DT, reading="frame_average")
+    assert averaged.peak_force.max() == pytest.approx(3.6, rel=1e-12)
+
+
+def test_multiplexed_rows_are_read_in_sequence_over_the_scan():
+    # scan_time = the 10 ms frame: row r is read floor(r * 10 ms / 44 / 0.1 ms) outputs after the frame start
+    # (row 5: 11, row 6: 13). Each row carries 6 N of the box while its reading instant s + 1 + offset lies
+    # in outputs 41..70: row 5 for s in 29..58, row 6 for s in 27..56. So 12 N for phases 29..56, 6 N for
+    # 27, 28 (row 6 only) and 57, 58 (row 5 only), 0 elsewhere.
+    inc = _box_record()
+    snap = read_tekscan(inc, DT)  # default scan: the whole frame period
+    p = np.arange(100)
+    expected = np.zeros(100)
+    expected[(p >= 27) & (p <= 56)] += 6.0
+    expected[(p >= 29) & (p <= 58)] += 6.0
+    np.testing.assert_allclose(snap.peak_force, expected, atol=1e-12)
+    stats = snap.phase_statistics()
+    assert stats["max"] == 12.0 and stats["min"] == 0.0
+    assert stats["mean"] == pytest.approx(expected.mean(), rel=1e-12)
+
+
+def test_multiplexed_reading_can_exceed_the_frame_average_bound():
+    # The property that rules the frame average out for the paper's data: a frame average never exceeds the
+    # record's impulse over one frame period, a multiplexed snapshot reads the force itself.
+    inc = _box_record()
+    bound = inc.sum() / 0.01
+    assert read_tekscan(inc, DT, reading="frame_average").peak_force.max() <= bound + 1e-12
+    assert read_tekscan(inc, DT).peak_force.max() > 3 * bound
+
+
+def test_reading_and_scan_time_are_checked():
+    inc = _box_record()
+    with pytest.raises(ValueError, match="reading must be one of multiplexed, frame_average"):
+        read_tekscan(inc, DT, reading="average")
+    with pytest.raises(ValueError, match="scan_time must be in"):
+        TekscanSpec(scan_time=0.02)
+    with pytest.raises(ValueError, match="scan_time must be in"):
+        TekscanSpec(scan_time=-1e-3)

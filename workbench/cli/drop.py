@@ -23,6 +23,8 @@ _OPTION = {
     "particle_radius_mm": "--particle-radius-mm",
     "contact_radius_mm": "--contact-radius-mm",
     "packing": "--packing",
+    "assembly": "--assembly",
+    "scan_time_ms": "--scan-time-ms",
     "replicates": "--replicates",
     "seed": "--seed",
     "workers": "--workers",
@@ -60,6 +62,12 @@ def _option_message(message: str) -> str:
     "--contact-radius-mm", type=float, default=None, help="Bond-forming radius (default: card ratio)."
 )
 @click.option("--packing", type=click.Choice(["simple_cubic", "fcc", "hcp", "random"]), default=None)
+@click.option(
+    "--assembly",
+    type=click.Choice(["touching", "gapped"]),
+    default=None,
+    help="Spheres packed at the particle radius (touching) or the contact radius (gapped); default: card's.",
+)
 @click.option("--replicates", type=int, default=1, show_default=True, help="Drops with packing seeds seed..")
 @click.option("--seed", type=int, default=0, show_default=True, help="Packing seed of the first replicate.")
 @click.option("--workers", type=int, default=None, help="Replicates run at once (default: the cores).")
@@ -72,7 +80,7 @@ def _option_message(message: str) -> str:
 )
 @click.option("--start-gap-mm", type=float, default=0.5, show_default=True, help="Ballistic start gap.")
 @click.option(
-    "--after-impact-ms", type=float, default=30.0, show_default=True, help="Time simulated after touch."
+    "--after-impact-ms", type=float, default=35.0, show_default=True, help="Time simulated after touch."
 )
 @click.option("--output-interval-ms", type=float, default=0.1, show_default=True)
 @click.option(
@@ -80,6 +88,9 @@ def _option_message(message: str) -> str:
 )
 @click.option(
     "--frame-rate-hz", type=float, default=None, help="Tekscan frame rate (default: card's, 100 Hz)."
+)
+@click.option(
+    "--scan-time-ms", type=float, default=None, help="Tekscan: time to scan all rows (default: one frame)."
 )
 @click.option("--time-step-s", type=float, default=None, help="Fixed time step (default: automatic).")
 @click.option(
@@ -96,9 +107,11 @@ def _option_message(message: str) -> str:
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 def drop(out: Path | None, rrd: Path | None, library_dir: Path | None, as_json: bool, **options) -> None:
-    """Drop a bonded-particle pot onto a steel plate and report the impact force three ways:
-    instantaneous (max over every step), sampled (at an output interval) and a virtual Tekscan 5250
-    (frame-averaged, saturating, over frame phases). Open a recording with `rerun FILE.rrd`."""
+    """Drop a bonded-particle pot onto a steel plate and report the impact force four ways:
+    instantaneous (max over every step), sampled (at a save interval, over save phases), a virtual
+    Tekscan 5250 read by multiplexing its rows (saturating, over frame phases) and the same mat read as
+    frame averages; the headline compares with the card's target under the model its calibration
+    matched. Open a recording with `rerun FILE.rrd`."""
     from pydantic import ValidationError
 
     from materials import Library

@@ -2,7 +2,7 @@
 
 Every field that is left ``None`` takes its value from the pot's material card: the plate card
 (``target.plate``), the drop height (``target.drop_height``), the sensor frame rate
-(``target.frame_rate``), the particle radius, contact radius, packing and density scaling
+(``target.frame_rate``), the particle radius, contact radius, packing, assembly and density scaling
 (``particle_model``) and the pot shape (``shape``); where the card is silent, the paper's test.
 """
 
@@ -45,6 +45,11 @@ class DropConfig(BaseModel):
         default=None, gt=0.0, le=100.0, description="bond-forming radius, mm; None: card's ratio x radius"
     )
     packing: Literal["simple_cubic", "fcc", "hcp", "random"] | None = Field(default=None)
+    assembly: Literal["touching", "gapped"] | None = Field(
+        default=None,
+        description="'touching': spheres packed at the particle radius; 'gapped': packed at the contact "
+        "radius, physical spheres smaller (bonds bridge the gaps); None: the card's",
+    )
     density_scaling: Literal["match_bulk_mass", "none"] | None = Field(default=None)
     replicates: int = Field(default=1, ge=1, le=100, description="packing seeds seed, seed+1, ...")
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="packing seed of the first replicate")
@@ -58,7 +63,11 @@ class DropConfig(BaseModel):
         default=0.5, gt=0.0, le=100.0, description="ballistic start: gap to the plate, mm"
     )
     after_impact_ms: float = Field(
-        default=30.0, gt=0.0, le=10_000.0, description="simulated after touch-down, ms"
+        default=35.0,
+        gt=0.0,
+        le=10_000.0,
+        description="simulated after touch-down, ms: the contact (about 21 ms for the gapped paper pot) "
+        "plus one sensor frame",
     )
     output_interval_ms: float = Field(default=0.1, gt=0.0, le=1000.0, description="output interval, ms")
     sampled_interval_ms: float = Field(
@@ -66,6 +75,13 @@ class DropConfig(BaseModel):
     )
     frame_rate_hz: float | None = Field(
         default=None, gt=0.0, le=100_000.0, description="sensor frame rate, Hz"
+    )
+    scan_time_ms: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=10_000.0,
+        description="sensor: time to scan all rows of one frame, ms (at most one frame period); None: the "
+        "frame period (the electronics scanning continuously at the frame rate)",
     )
     time_step_s: float | None = Field(
         default=None, gt=0.0, le=1e-2, description="None: engine's automatic step"

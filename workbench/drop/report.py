@@ -8,16 +8,20 @@ from rich.table import Table
 #: (label, summary key, sub-key or None, scale to the shown unit, format)
 ROWS = (
     ("peak force, instantaneous (N)", "peak_force_N", "instantaneous", 1.0, "{:.3f}"),
-    ("peak force, sampled (N)", "peak_force_N", "sampled", 1.0, "{:.3f}"),
-    ("peak force, tekscan (N, mean over phases)", "peak_force_N", "tekscan", 1.0, "{:.3f}"),
-    ("  tekscan read as an instant scan (N, diagnostic)", "tekscan_scan_phases_N", "mean", 1.0, "{:.3f}"),
+    ("peak force, sampled (N, mean over save phases)", "peak_force_N", "sampled", 1.0, "{:.3f}"),
+    ("  sampled, lowest save phase (N)", "sampled_phases_N", "min", 1.0, "{:.3f}"),
+    ("  sampled, highest save phase (N)", "sampled_phases_N", "max", 1.0, "{:.3f}"),
+    ("peak force, tekscan multiplexed (N, mean over phases)", "peak_force_N", "tekscan", 1.0, "{:.3f}"),
+    ("  tekscan, lowest frame phase (N)", "tekscan_phases_N", "min", 1.0, "{:.3f}"),
+    ("  tekscan, highest frame phase (N)", "tekscan_phases_N", "max", 1.0, "{:.3f}"),
+    ("peak force, tekscan frame average (N)", "peak_force_N", "tekscan_frame_average", 1.0, "{:.3f}"),
     ("impulse (N s)", "impulse_Ns", None, 1.0, "{:.4f}"),
     ("contact duration (ms)", "contact_duration_s", None, 1e3, "{:.2f}"),
     ("rebound height (mm)", "rebound_height_m", None, 1e3, "{:.2f}"),
     ("largest sensel pressure (kPa)", "max_sensel_pressure_Pa", None, 1e-3, "{:.1f}"),
     ("bonds broken (%)", "bonds_broken_fraction", None, 100.0, "{:.2f}"),
-    ("relative error vs target (%)", "relative_error_pct", None, 1.0, "{:+.2f}"),
     ("particles", "particle_count", None, 1.0, "{:.0f}"),
+    ("particles without a bond", "unbonded_particle_count", None, 1.0, "{:.0f}"),
     ("pot mass (g)", "pot_mass_kg", None, 1e3, "{:.2f}"),
 )
 
@@ -31,19 +35,35 @@ def _get(summary: dict, key: str, sub: str | None):
     return value.get(sub) if sub is not None and isinstance(value, dict) else value
 
 
+def headline(summary: dict) -> str:
+    """The one comparison with the card's target: the force under the model the card's calibration matched,
+    named beside the number, and the relative error under every other model after it."""
+    s = summary
+    if s.get("target_N") is None or s.get("measurement_model") is None:
+        return "no target on the card: no comparison"
+    model = s["measurement_model"]
+    others = ", ".join(
+        f"{name} {s['peak_force_N'][name]:.2f} N ({err:+.1f} %)"
+        for name, err in s["relative_error_by_model_pct"].items()
+        if name != model and err is not None
+    )
+    measured = s.get("target_measurement_model") or model
+    return (
+        f"Impact force {s['peak_force_N'][model]:.2f} N ({model}, the model the card's calibration matched) "
+        f"against the measured {s['target_N']:g} N ({measured}): {s['relative_error_pct']:+.2f} %. "
+        f"Other readings: {others}."
+    )
+
+
 def _settings(summary: dict) -> str:
     s = summary
-    target = (
-        "no target" if s.get("target_N") is None else f"target {s['target_N']:g} N ({s['measurement_model']})"
-    )
-    phases = s["tekscan_phases_N"]
     return (
         f"{s['card']} onto {s['plate_card']} from {s['height_m'] * 1e3:g} mm "
         f"({s['impact_speed_m_s']:.3f} m/s at impact), tilt {s['tilt_deg']:g} deg; {s['particle_count']} "
-        f"particles R = {s['particle_radius_m'] * 1e3:g} mm ({s['packing']}), {s['bond_count']} bonds; "
-        f"{target}. "
-        f"Tekscan {s['frame_rate_Hz']:g} Hz peak over phases: {phases['min']:.3f}-{phases['max']:.3f} N "
-        f"(sd {phases['sd']:.3f} N); sampled every {s['sampled_interval_s'] * 1e3:g} ms."
+        f"particles R = {s['particle_radius_m'] * 1e3:g} mm, contact radius "
+        f"{s['contact_radius_m'] * 1e3:g} mm ({s.get('assembly', 'touching')} {s['packing']}), "
+        f"{s['bond_count']} bonds. Tekscan {s['frame_rate_Hz']:g} Hz, rows scanned over "
+        f"{s['scan_time_s'] * 1e3:g} ms; sampled every {s['sampled_interval_s'] * 1e3:g} ms."
     )
 
 
@@ -71,7 +91,7 @@ def summary_renderable(summary: dict):
             cells = [_fmt(v, scale, fmt) for v in entry["values"]]
             table.add_row(label, *cells, _fmt(entry["mean"], scale, fmt), _fmt(entry["sd"], scale, fmt))
     notes = "\n".join(f"note: {n}" for n in summary.get("notes", []))
-    parts = [_settings(summary), table]
+    parts = [_settings(summary), table, headline(summary)]
     if notes:
         parts.append(notes)
     return Group(*parts)

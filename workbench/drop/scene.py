@@ -33,7 +33,8 @@ class PotParticles:
     ``particle_density`` kg/m^3 and ``pot_mass`` kg (after density scaling); ``shape_volume`` m^3;
     ``solid_fraction`` (sphere volume / shape volume); ``lattice_turn_deg``: the replicate's turn of the
     lattice (0 for random packings); ``time_to_contact`` s from the start to the first touch;
-    ``time_since_release`` s at the start (0 when the fall is simulated); ``impact_speed`` m/s at touch.
+    ``time_since_release`` s at the start (0 when the fall is simulated); ``impact_speed`` m/s at touch;
+    ``unbonded_count``: particles with no bond (loose in the pot).
     """
 
     position: np.ndarray
@@ -50,6 +51,7 @@ class PotParticles:
     time_to_contact: float
     time_since_release: float
     impact_speed: float
+    unbonded_count: int = 0
 
 
 def lattice_turn(packing: str, seed: int) -> float:
@@ -76,6 +78,7 @@ def pot_particles(rd: ResolvedDrop, seed: int) -> PotParticles:
         packing=rd.packing,
         contact_radius=rd.contact_radius,
         seed=seed,
+        assembly=rd.assembly,
     )
     # back into the pot's frame: the lattice, not the pot, is turned
     pos = pk.positions @ turn_matrix if turn else pk.positions.copy()
@@ -122,6 +125,7 @@ def pot_particles(rd: ResolvedDrop, seed: int) -> PotParticles:
         time_to_contact=time_to_contact,
         time_since_release=time_since_release,
         impact_speed=math.sqrt(2.0 * g * rd.height),
+        unbonded_count=pk.unbonded_count,
     )
 
 

@@ -38,15 +38,28 @@ class ResolvedDrop:
     particle_radius: float  # m
     contact_radius: float  # m
     packing: str
+    assembly: str  # "touching" | "gapped"
     density_scaling: str  # "match_bulk_mass" | "none"
     frame_rate: float  # Hz
+    scan_time: float  # s, the sensor's scan of all rows in one frame
     output_interval: float  # s
     sampled_interval: float  # s
     start_gap: float  # m
     after_impact: float  # s
-    measurement_model: str | None
+    measurement_model: str | None  # the model the card's calibration matched (the headline comparison)
+    target_measurement_model: str | None  # how the card's target was measured
     target_force: float | None  # N
     notes: tuple[str, ...]
+
+
+def matched_measurement_model(card: MaterialCard) -> str | None:
+    """The measurement model a card's calibration matched to its target (its evidence says), else the
+    model its target names; None without a target. Drop summaries compare with the target under it."""
+    if card.target is None:
+        return None
+    if card.calibration is not None:
+        return card.calibration.measurement_model
+    return card.target.measurement_model
 
 
 def _resolve_card(value: str | MaterialCard, field: str, library: Library) -> MaterialCard:
@@ -98,6 +111,12 @@ def resolve(cfg: DropConfig, library: Library | None = None) -> ResolvedDrop:
         raise DropError(
             f"packing: {pot.ref} names packing {packing!r}; allowed: simple_cubic, fcc, hcp, random"
         )
+    assembly = cfg.assembly or (pm.assembly if pm is not None else "touching")
+    if assembly == "gapped" and not contact > radius:
+        raise DropError(
+            f"assembly: 'gapped' needs a contact radius above the particle radius ({radius * 1e3:g} mm), "
+            f"got {contact * 1e3:g} mm; allowed: contact_radius_mm > particle_radius_mm"
+        )
     scaling = cfg.density_scaling or (pm.density_scaling if pm is not None else "none")
     if scaling == "match_bulk_mass" and pot.density_kind != "bulk":
         raise DropError(
@@ -111,9 +130,11 @@ def resolve(cfg: DropConfig, library: Library | None = None) -> ResolvedDrop:
     else:
         shape = tuple(x * 1e-3 for x in PAPER_SHAPE_MM)
         notes.append(f"{pot.ref} has no shape: the paper's 50/22/50 mm frustum is used")
-    if 2 * radius > min(shape[1], shape[2]):
+    packed = contact if assembly == "gapped" else radius
+    if 2 * packed > min(shape[1], shape[2]):
+        field = "contact_radius_mm" if assembly == "gapped" else "particle_radius_mm"
         raise DropError(
-            f"particle_radius_mm: {radius * 1e3:g} mm is too large for a pot whose narrow edge is "
+            f"{field}: {packed * 1e3:g} mm is too large for a pot whose narrow edge is "
             f"{shape[1] * 1e3:g} mm"
         )
 
@@ -139,12 +160,18 @@ def resolve(cfg: DropConfig, library: Library | None = None) -> ResolvedDrop:
             interval_ratio(value, output_interval, name)
         except ValueError as err:
             raise DropError(f"{name}: {err}") from None
+    scan_time = 1.0 / frame_rate if cfg.scan_time_ms is None else cfg.scan_time_ms * 1e-3
+    if scan_time > (1.0 + 1e-9) / frame_rate:
+        raise DropError(
+            f"scan_time_ms: {cfg.scan_time_ms:g} ms is longer than one sensor frame "
+            f"({1e3 / frame_rate:g} ms at {frame_rate:g} Hz); allowed: 0 to one frame period"
+        )
     after_impact = cfg.after_impact_ms * 1e-3
     if after_impact < 1.0 / frame_rate - 1e-12:
         raise DropError(
             f"after_impact_ms: {cfg.after_impact_ms:g} ms is shorter than one sensor frame "
             f"({1e3 / frame_rate:g} ms at {frame_rate:g} Hz); allowed: at least one frame period, better the "
-            "contact plus one frame (the default 30 ms)"
+            "contact plus one frame (the default 35 ms)"
         )
     if cfg.time_step_s is not None:
         ratio = output_interval / cfg.time_step_s
@@ -172,13 +199,16 @@ def resolve(cfg: DropConfig, library: Library | None = None) -> ResolvedDrop:
         particle_radius=radius,
         contact_radius=contact,
         packing=packing,
+        assembly=assembly,
         density_scaling=scaling,
         frame_rate=frame_rate,
+        scan_time=scan_time,
         output_interval=output_interval,
         sampled_interval=sampled_interval,
         start_gap=start_gap,
         after_impact=after_impact,
-        measurement_model=target.measurement_model if target is not None else None,
+        measurement_model=matched_measurement_model(pot),
+        target_measurement_model=target.measurement_model if target is not None else None,
         target_force=target.value if target is not None else None,
         notes=tuple(notes),
     )

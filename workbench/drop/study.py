@@ -42,8 +42,10 @@ from workbench.sensors import (
     TekscanReading,
     TekscanSpec,
     instantaneous_peak,
+    phase_statistics,
     read_tekscan,
     sampled_peak,
+    sampled_phase_peaks,
 )
 
 #: side of the plate drawn in recordings, m (the plane wall itself is unbounded)
@@ -182,7 +184,7 @@ def run_replicate(
     particles = pot_particles(rd, seed)
     model = finalize_model(rd, build_scene(rd, particles))
     sim = Simulation(model)
-    spec = TekscanSpec(frame_rate=rd.frame_rate)
+    spec = tekscan_spec(rd)
     record = DropRecord(SenselBinner(spec, centre=(0.0, 0.0, 0.0), normal=PLATE_NORMAL), model.particle_mass)
     observers: list = [record]
     writer = recorder = None
@@ -203,11 +205,12 @@ def run_replicate(
         arrays = record.arrays()
         _check_output_times(arrays["time"], rd.output_interval)
         reading = read_tekscan(arrays["sensel_impulse"], rd.output_interval, spec)
-        scan = read_tekscan(arrays["sensel_impulse"], rd.output_interval, spec, window=rd.output_interval)
-        summary = summarize(rd, particles, arrays, reading, model, sim, time.perf_counter() - wall_start)
-        summary["tekscan_scan_phases_N"] = scan.phase_statistics()
+        averaged = read_tekscan(arrays["sensel_impulse"], rd.output_interval, spec, reading="frame_average")
+        summary = summarize(
+            rd, particles, arrays, reading, averaged, model, sim, time.perf_counter() - wall_start
+        )
         if writer is not None:
-            _write_study_groups(writer, rd, particles, arrays, reading, summary, scan)
+            _write_study_groups(writer, rd, particles, arrays, reading, summary, averaged)
             writer.close()
         if recorder is not None:
             _record_study(recorder, rd, arrays, reading, summary)
@@ -239,20 +242,32 @@ def _progress_callback(progress: ProgressArg, label: str):
     return SimulationProgress(label)
 
 
+def tekscan_spec(rd: ResolvedDrop) -> TekscanSpec:
+    """The virtual mat of a drop: the paper's 5250 at the drop's frame rate and scan time."""
+    return TekscanSpec(frame_rate=rd.frame_rate, scan_time=rd.scan_time)
+
+
 def summarize(
     rd: ResolvedDrop,
     particles: PotParticles,
     arrays: dict,
     reading: TekscanReading,
+    averaged: TekscanReading,
     model,
     sim,
     wall_time: float,
 ) -> dict:
-    """The summary dict of one replicate (keys: see ``workbench.drop.summary``), JSON-able."""
+    """The summary dict of one replicate (keys: see ``workbench.drop.summary``), JSON-able.
+
+    ``reading``: the mat read by multiplexing (``tekscan``); ``averaged``: read as frame averages."""
     cfg = rd.config
     instantaneous, i_inst = instantaneous_peak(arrays["peak_normal_force"])
-    sampled, i_samp = sampled_peak(arrays["normal_force"], rd.output_interval, rd.sampled_interval)
+    _, i_samp = sampled_peak(arrays["normal_force"], rd.output_interval, rd.sampled_interval)
+    sampled = phase_statistics(
+        sampled_phase_peaks(arrays["normal_force"], rd.output_interval, rd.sampled_interval)
+    )
     phases = reading.phase_statistics()
+    averaged_phases = averaged.phase_statistics()
     touching = arrays["peak_normal_force"] > 0.0
     window = contact_window(arrays["peak_normal_force"])
     duration = None if window is None else (window[1] - window[0] + 1) * rd.output_interval
@@ -263,14 +278,22 @@ def summarize(
         "card_hash": rd.pot.content_hash,
         "plate_card": rd.plate.ref,
         "measurement_model": rd.measurement_model,
+        "target_measurement_model": rd.target_measurement_model,
         "target_N": rd.target_force,
-        "peak_force_N": {"instantaneous": instantaneous, "sampled": sampled, "tekscan": phases["mean"]},
+        "peak_force_N": {
+            "instantaneous": instantaneous,
+            "sampled": sampled["mean"],
+            "tekscan": phases["mean"],
+            "tekscan_frame_average": averaged_phases["mean"],
+        },
         "peak_time_s": {
             # the instantaneous peak fell in the output interval ending here
             "instantaneous": float(arrays["time"][i_inst]),
-            "sampled": float(arrays["time"][i_samp]),
+            "sampled": float(arrays["time"][i_samp]),  # save phase 0
         },
+        "sampled_phases_N": sampled,
         "tekscan_phases_N": phases,
+        "tekscan_frame_average_phases_N": averaged_phases,
         "impulse_Ns": float(arrays["normal_impulse"][-1]),
         "contact_duration_s": duration,
         "rebound_height_m": rebound_height(
@@ -291,13 +314,16 @@ def summarize(
         "packing": rd.packing,
         "seed": particles.seed,
         "lattice_turn_deg": particles.lattice_turn_deg,
+        "assembly": rd.assembly,
         "particle_count": int(len(particles.radius)),
         "bond_count": int(bonds),
+        "unbonded_particle_count": particles.unbonded_count if rd.pot.bond is not None else None,
         "density_scaling": rd.density_scaling,
         "particle_density_kg_m3": particles.particle_density,
         "pot_mass_kg": particles.pot_mass,
         "solid_fraction": particles.solid_fraction,
         "frame_rate_Hz": rd.frame_rate,
+        "scan_time_s": rd.scan_time,
         "sampled_interval_s": rd.sampled_interval,
         "output_interval_s": rd.output_interval,
         "time_step_s": float(sim.time_step),
@@ -314,9 +340,18 @@ def summarize(
             "the run ends less than one sensor frame after the first contact ends (or during it): some frame "
             "phases miss part of the contact, so the tekscan figures are low; lengthen after_impact_ms"
         )
+    if summary["unbonded_particle_count"]:
+        summary["notes"].append(
+            f"{summary['unbonded_particle_count']} of {summary['particle_count']} particles have no bond "
+            "(no neighbour within the contact radius): they are loose in the pot"
+        )
     summary["relative_error_pct"] = finite_or_none(
         relative_error(summary, rd.measurement_model, rd.target_force)
     )
+    summary["relative_error_by_model_pct"] = {
+        name: finite_or_none(relative_error(summary, name, rd.target_force))
+        for name in summary["peak_force_N"]
+    }
     return summary
 
 
@@ -341,9 +376,10 @@ def _result_writer(path: Path, rd: ResolvedDrop, model):
 
 
 def _write_study_groups(
-    writer, rd, particles: PotParticles, arrays: dict, reading: TekscanReading, summary, scan: TekscanReading
+    writer, rd, particles: PotParticles, arrays: dict, reading: TekscanReading, summary,
+    averaged: TekscanReading,
 ):
-    spec = TekscanSpec(frame_rate=rd.frame_rate)
+    spec = tekscan_spec(rd)
     writer.add_group(
         "sensor",
         {
@@ -352,17 +388,23 @@ def _write_study_groups(
             "frame_time": reading.frame_time,
             "frame_force": reading.frame_force,
             "frame_pressure": reading.frame_pressure.astype(np.float32),
-            "scan_peak_force": scan.peak_force,
+            "frame_average_peak_force": averaged.peak_force,
+            "sampled_peak_force": sampled_phase_peaks(
+                arrays["normal_force"], rd.output_interval, rd.sampled_interval
+            ),
         },
         {
             "model": "tekscan-5250",
             "sensel_count": spec.sensel_count,
             "width_m": spec.width,
             "frame_rate_Hz": spec.frame_rate,
+            "scan_time_s": spec.row_scan_time,
+            "reading": "multiplexed",
             "saturation_pressure_Pa": spec.saturation_pressure,
             "centre_m": [0.0, 0.0, 0.0],
-            "units": "phase s, peak_force N, frame_time s (frame end), frame_force N, frame_pressure Pa, "
-            "scan_peak_force N (diagnostic: each frame read over one output interval, not the frame period)",
+            "units": "phase s, peak_force N (multiplexed reading, per frame phase), frame_time s "
+            "(frame end), frame_force N, frame_pressure Pa, frame_average_peak_force N (per frame phase), "
+            "sampled_peak_force N (per save phase)",
             "frames_of_phase": 0,
         },
     )
@@ -420,10 +462,10 @@ def _record_study(recorder, rd: ResolvedDrop, arrays: dict, reading: TekscanRead
         "force/tekscan",
         reading.frame_time - period,
         reading.frame_force,
-        name="tekscan (frame mean)",
+        name="tekscan (multiplexed frame)",
         step=True,
     )
-    spec = TekscanSpec(frame_rate=rd.frame_rate)
+    spec = tekscan_spec(rd)
     recorder.log_images(
         "sensor/pressure", reading.frame_time, reading.frame_pressure, vmax=spec.saturation_pressure
     )

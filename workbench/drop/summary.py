@@ -3,19 +3,22 @@
 Definitions (all from the per-output record, so their time resolution is the output interval):
 
 - ``peak_force_N``: ``instantaneous`` the largest compressive plate force over every step;
-  ``sampled`` the largest at outputs ``sampled_interval`` apart; ``tekscan`` the virtual sensor's
-  peak frame force, averaged over the frame phases (``tekscan_phases_N`` gives its spread).
-- ``tekscan_scan_phases_N`` (a diagnostic, not a card measurement model): the same mat read as a
-  near-instantaneous scan at the frame rate, each frame the mean over one output interval before it.
+  ``sampled`` the largest at outputs ``sampled_interval`` apart, the mean over save phases
+  (``sampled_phases_N`` gives its spread: mean, sd, min, max, phase0); ``tekscan`` the virtual sensor read
+  by multiplexing rows, its peak frame force averaged over frame phases (``tekscan_phases_N``);
+  ``tekscan_frame_average`` the same mat read as frame averages (``tekscan_frame_average_phases_N``).
 - ``impulse_Ns``: compressive impulse on the plate over the whole run.
 - ``contact_duration_s``: length of the first contact, from the first output interval in which the pot
   touches the plate to the last one of that unbroken run of intervals.
 - ``rebound_height_m``: how high the pot's mass centre rises after the first contact, above where it was
   when the contact began; ballistically extrapolated (exact under gravity alone) if the pot is still
   rising when the run ends; 0 if it never leaves the plate.
-- ``bonds_broken_fraction``: bonds broken at the end / bonds formed.
-- ``relative_error_pct``: 100 (simulated - target) / target, the simulated force read with the card's
-  target measurement model.
+- ``bonds_broken_fraction``: bonds broken at the end / bonds formed; ``unbonded_particle_count``: particles
+  that formed no bond.
+- ``measurement_model``: the model the card's calibration matched (its evidence), else the one its target
+  names; ``target_measurement_model``: how the target was measured.
+- ``relative_error_pct``: 100 (simulated - target) / target, the simulated force read with
+  ``measurement_model`` (the headline); ``relative_error_by_model_pct``: the same under every model.
 """
 
 from __future__ import annotations
@@ -27,15 +30,18 @@ import numpy as np
 #: numeric summary entries that replicate statistics are taken of (nested dicts: one level)
 STAT_KEYS = (
     "peak_force_N",
+    "sampled_phases_N",
     "tekscan_phases_N",
-    "tekscan_scan_phases_N",
+    "tekscan_frame_average_phases_N",
     "impulse_Ns",
     "contact_duration_s",
     "rebound_height_m",
     "max_sensel_pressure_Pa",
     "bonds_broken_fraction",
     "relative_error_pct",
+    "relative_error_by_model_pct",
     "particle_count",
+    "unbonded_particle_count",
     "pot_mass_kg",
 )
 

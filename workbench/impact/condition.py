@@ -70,6 +70,7 @@ def drop_config(pot: PotSpec, sim: SimulationSpec, part_card, cond: Condition, p
         particle_radius_mm=pot.particle_radius_mm,
         contact_radius_mm=pot.contact_radius_mm,
         packing=pot.packing,
+        assembly=pot.assembly,
         seed=pot.seed,
         start_gap_mm=sim.start_gap_mm,
         after_impact_ms=sim.after_impact_ms,

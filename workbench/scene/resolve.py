@@ -292,6 +292,13 @@ def _resolve_body(spec: SceneSpec, i: int, mat: ResolvedMaterial, problems: list
         )
         return None
     packing = body.packing or (pm.packing if pm else "simple_cubic")
+    assembly = body.assembly or (pm.assembly if pm else "touching")
+    if assembly == "gapped" and not contact > radius:
+        problems.append(
+            f"{path}.assembly: 'gapped' needs contact_radius above particle_radius ({radius:g} m), "
+            f"got {contact:g} m"
+        )
+        return None
     bond = None
     if body.bonded:
         card_bond = getattr(card, "bond", None) if card is not None else None
@@ -311,7 +318,10 @@ def _resolve_body(spec: SceneSpec, i: int, mat: ResolvedMaterial, problems: list
     solid = _body_solid(body, path)
     seed = body.seed if body.seed is not None else spec.simulation.seed
     try:
-        pk = fill_solid(solid, particle_radius=radius, packing=packing, contact_radius=contact, seed=seed)
+        pk = fill_solid(
+            solid, particle_radius=radius, packing=packing, contact_radius=contact, seed=seed,
+            assembly=assembly,
+        )
     except MeshError as exc:
         problems.append(f"{path}: cannot fill the {'file' if body.file else 'shape'} with particles: {exc}")
         return None
@@ -323,6 +333,11 @@ def _resolve_body(spec: SceneSpec, i: int, mat: ResolvedMaterial, problems: list
             "match_bulk_mass" if mat.density_kind == "bulk" else "none"
         )
     notes = list(pk.notes)
+    if body.bonded and pk.unbonded_count:
+        notes.append(
+            f"{pk.unbonded_count} of {pk.particle_count} particles have no bond (no neighbour within the "
+            "sum of contact radii): they are loose in the body"
+        )
     if scaling == "match_bulk_mass":
         if mat.density_kind != "bulk":
             problems.append(

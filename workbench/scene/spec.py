@@ -362,6 +362,11 @@ class BodySpec(_Model):
         description="Packing of `geometry.fill_solid` (e.g. 'simple_cubic'); "
         "absent: the card's or 'simple_cubic' [-]",
     )
+    assembly: Literal["touching", "gapped"] | None = Field(
+        None,
+        description="'touching': spheres packed at particle_radius; 'gapped': packed at contact_radius, "
+        "physical spheres of particle_radius (bonds bridge the gaps); absent: the card's or 'touching' [-]",
+    )
     seed: int | None = Field(None, ge=0, description="Packing seed; absent: simulation.seed [-]")
     pose: PoseSpec | None = Field(None, description="Placement of the filled shape (shape frame -> world)")
     velocity: vector("Initial velocity of the body's mass centre", "m/s", default=(0.0, 0.0, 0.0))

@@ -6,10 +6,14 @@ step, and the cumulative impulse (summed every step). From these:
 
 - ``instantaneous``: the largest normal force over every step (max of the per-output peaks);
 - ``sampled``: the largest force seen at outputs spaced ``sample_interval`` apart, as a DEM
-  post-processor that saves data at that interval reports it;
-- frame averages: the mean force over consecutive windows of one frame period, from the
-  cumulative impulse, as a scanning sensor that integrates over its frame reports it
-  (the building block of the virtual Tekscan, :mod:`workbench.sensors.tekscan`).
+  post-processor that saves data at that interval reports it. Where the save grid falls relative to
+  the impact is an accident, so the reading is reported over every save phase the output resolves
+  (:func:`sampled_phase_peaks`); the headline is the mean over phases;
+- ``tekscan``: the virtual Tekscan 5250, read as the real sensor is, by multiplexing: each sensel row
+  is sampled once per frame at its own instant of the scan (:mod:`workbench.sensors.tekscan`);
+- ``tekscan_frame_average``: the same mat if each frame integrated the force over the whole frame
+  period (from the cumulative impulse). Kept as a named option: it can never exceed the impulse of
+  the impact divided by one frame period, so it cannot explain a sensor reading above that.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 #: The measurement models a drop reports; a material card's target names one of them.
-MEASUREMENT_MODELS: tuple[str, ...] = ("instantaneous", "sampled", "tekscan")
+MEASUREMENT_MODELS: tuple[str, ...] = ("instantaneous", "sampled", "tekscan", "tekscan_frame_average")
 
 _RATIO_TOLERANCE = 1e-6  # relative slack when checking that one interval is a multiple of another
 
@@ -70,6 +74,33 @@ def sampled_peak(
     samples = f[::k]
     j = int(np.argmax(samples))
     return float(samples[j]), j * k
+
+
+def sampled_phase_peaks(
+    normal_force: np.ndarray, output_interval: float, sample_interval: float
+) -> np.ndarray:
+    """The ``sampled`` peak for every save phase: entry ``p`` is the largest force at the outputs
+    ``p, p + k, p + 2k, ...`` (``k = sample_interval / output_interval``, ``0 <= p < k``).
+
+    ``normal_force``: (n_out,) N at each output; intervals in s. Returns (k,) N (zeros for an empty record).
+    """
+    k = interval_ratio(sample_interval, output_interval, "sample_interval")
+    f = np.asarray(normal_force, dtype=np.float64).reshape(-1)
+    if f.size == 0:
+        return np.zeros(k)
+    return np.array([f[p::k].max() if p < f.size else 0.0 for p in range(k)])
+
+
+def phase_statistics(peaks: np.ndarray) -> dict[str, float]:
+    """Mean, standard deviation, min, max and phase-0 value of per-phase peak forces (p,) N."""
+    p = np.asarray(peaks, dtype=np.float64)
+    return {
+        "mean": float(p.mean()),
+        "sd": float(p.std()),
+        "min": float(p.min()),
+        "max": float(p.max()),
+        "phase0": float(p[0]),
+    }
 
 
 def frame_boundaries(output_count: int, frames_per_period: int, phase_step: int) -> np.ndarray:

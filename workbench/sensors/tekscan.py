@@ -1,12 +1,22 @@
 """A virtual Tekscan 5250 tactile pressure mat lying on a plane wall.
 
 The real sensor (paper section 2.3): 245.9 x 245.9 mm, 44 x 44 sensels (3.2 sensels/cm^2),
-0-0.179 MPa, scanned at up to 100 Hz. The model: each frame reports, per sensel, the mean force
-over the frame period (the sensel's impulse increment over the frame / frame period); the
-sensel's pressure (force / sensel area) saturates at the top of the range; the frame's total
-force is the sum of the saturated sensel forces. The frame grid's phase relative to the impact is
-unknown in an experiment, so the peak over frames is reported for every phase the output
-resolution can resolve (the first frame's start offset stepped over one full period).
+0-0.179 MPa, scanned at up to 100 Hz. A matrix sensor is read by multiplexing: the electronics
+drive one row at a time and read its sensels, so each sensel is sampled once per frame, at its own
+instant of the scan; the film does not integrate force over the frame. Two readings are offered:
+
+- ``multiplexed`` (the ``tekscan`` measurement model): row ``r`` of a frame starting at ``t0`` is
+  the force at ``t0 + r * scan_time / rows`` (the mean over the output interval holding that instant,
+  the finest the record resolves). ``scan_time`` defaults to the frame period (the electronics
+  scanning continuously at the top frame rate);
+- ``frame_average`` (``tekscan_frame_average``): each frame reports the mean force over the frame
+  period (the sensel's impulse increment over the frame / frame period). It can never exceed the
+  impact impulse over one frame period, which rules it out for a reading above that.
+
+In both, a sensel's pressure (force / sensel area) saturates at the top of the range and a frame's
+total force is the sum of the saturated sensel forces. The frame grid's phase relative to the impact is
+unknown in an experiment, so the peak over frames is reported for every phase the output resolution can
+resolve (the first frame's start offset stepped over one full period): mean, spread, min, max.
 
 Impulse reaches a sensel at the particle's contact point: the particle centre projected onto the
 plate plane (:class:`SenselBinner`).
@@ -18,7 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.sensors.models import frame_boundaries, interval_ratio
+from workbench.sensors.models import frame_boundaries, interval_ratio, phase_statistics
+
+#: How the mat is read (see the module docstring).
+READINGS = ("multiplexed", "frame_average")
 
 
 @dataclass(frozen=True)
@@ -26,13 +39,15 @@ class TekscanSpec:
     """Geometry and range of the mat.
 
     ``sensel_count``: sensels along each side (44); ``width``: side of the sensing area, m (0.2459);
-    ``frame_rate``: frames per second, Hz (100); ``saturation_pressure``: top of the range, Pa (0.179e6).
+    ``frame_rate``: frames per second, Hz (100); ``saturation_pressure``: top of the range, Pa (0.179e6);
+    ``scan_time``: time to scan all rows of one frame, s (None: the frame period; at most the period).
     """
 
     sensel_count: int = 44
     width: float = 0.2459
     frame_rate: float = 100.0
     saturation_pressure: float = 0.179e6
+    scan_time: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.sensel_count, int) and self.sensel_count >= 1):
@@ -41,6 +56,18 @@ class TekscanSpec:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if self.scan_time is not None and not (
+            np.isfinite(self.scan_time) and 0 <= self.scan_time <= self.frame_period * (1 + 1e-9)
+        ):
+            raise ValueError(
+                f"scan_time must be in [0, {self.frame_period:g}] s (one frame period), "
+                f"got {self.scan_time!r}"
+            )
+
+    @property
+    def row_scan_time(self) -> float:
+        """Time to scan all rows of a frame, s."""
+        return self.frame_period if self.scan_time is None else self.scan_time
 
     @property
     def pitch(self) -> float:
@@ -125,62 +152,63 @@ class TekscanReading:
 
     def phase_statistics(self) -> dict[str, float]:
         """Mean, standard deviation, min, max and phase-0 value of the peak force over phases, N."""
-        p = self.peak_force
-        return {
-            "mean": float(p.mean()),
-            "sd": float(p.std()),
-            "min": float(p.min()),
-            "max": float(p.max()),
-            "phase0": float(p[0]),
-        }
+        return phase_statistics(self.peak_force)
 
 
-def _frames(padded: np.ndarray, ends: np.ndarray, window: int, spec: TekscanSpec, output_interval: float):
-    """Saturated sensel pressures (k, n, n) Pa and total forces (k,) N of frames read at ``ends``, each the
-    mean over the ``window`` outputs before it."""
-    increments = padded[ends] - padded[ends - window]
-    pressure = np.minimum(
-        increments / (window * output_interval * spec.sensel_area), spec.saturation_pressure
-    )
-    pressure = np.maximum(pressure, 0.0)  # a sensor reads compression only
-    force = pressure.sum(axis=(1, 2)) * spec.sensel_area
-    return pressure, force
+def _saturate(mean_force: np.ndarray, spec: TekscanSpec):
+    """Saturated sensel pressures (k, n, n) Pa and frame forces (k,) N from mean sensel forces (k, n, n) N."""
+    pressure = np.clip(mean_force / spec.sensel_area, 0.0, spec.saturation_pressure)  # compression only
+    return pressure, pressure.sum(axis=(1, 2)) * spec.sensel_area
+
+
+def _frame_average(cumulative: np.ndarray, ends: np.ndarray, m: int, output_interval: float) -> np.ndarray:
+    """Mean sensel forces (k, n, n) N over the frame period before each frame end (padded indices)."""
+    return (cumulative[ends] - cumulative[ends - m]) / (m * output_interval)
+
+
+def _multiplexed(increments: np.ndarray, ends: np.ndarray, m: int, spec, output_interval: float):
+    """Sensel forces (k, n, n) N with row ``r`` of each frame read at ``r * scan_time / rows`` after the
+    frame start: the mean over the output interval holding that instant (padded indices)."""
+    n = spec.sensel_count
+    offset = np.floor(np.arange(n) * spec.row_scan_time / n / output_interval + 1e-9).astype(np.int64)
+    rows = (ends[:, None] - m + 1) + np.minimum(offset, m - 1)[None, :]  # (k, n) padded output index
+    return increments[rows, np.arange(n)[None, :], :] / output_interval
 
 
 def read_tekscan(
     sensel_impulse: np.ndarray,
     output_interval: float,
     spec: TekscanSpec | None = None,
-    window: float | None = None,
+    reading: str = "multiplexed",
 ) -> TekscanReading:
     """Read the mat from per-output sensel impulse increments.
 
     ``sensel_impulse`` (n_out, n, n) N s: the normal impulse each sensel received between output
     ``i - 1`` and output ``i`` (row 0, at t = 0, is zero); ``output_interval`` s. The frame period must
-    be a whole multiple of the output interval. ``window`` s: what each frame averages over, ending at the
-    frame's time; None (the frame-average model): the whole frame period; one output interval:
-    a near-instantaneous scan at the frame rate (a diagnostic variant, not a card measurement model).
+    be a whole multiple of the output interval. ``reading``: "multiplexed" (the ``tekscan`` model) or
+    "frame_average" (``tekscan_frame_average``); see the module docstring.
     """
     spec = spec or TekscanSpec()
+    if reading not in READINGS:
+        raise ValueError(f"reading must be one of {', '.join(READINGS)}, got {reading!r}")
     inc = np.asarray(sensel_impulse, dtype=np.float64)
     n = spec.sensel_count
     if inc.ndim != 3 or inc.shape[1:] != (n, n):
         raise ValueError(f"sensel_impulse must have shape (n_out, {n}, {n}), got {inc.shape}")
     m = interval_ratio(spec.frame_period, output_interval, "frame period (1 / frame_rate)")
-    w = m if window is None else interval_ratio(window, output_interval, "window")
-    if w > m:
-        raise ValueError(
-            f"window ({window * 1e3:g} ms) must not exceed the frame period "
-            f"({m * output_interval * 1e3:g} ms)"
-        )
-    padded = np.concatenate([np.zeros((m, n, n)), np.cumsum(inc, axis=0)])
+    padded_inc = np.concatenate([np.zeros((m, n, n)), inc])
+    cumulative = np.cumsum(padded_inc, axis=0) if reading == "frame_average" else None
     peaks = np.zeros(m)
     max_pressure = 0.0
     saturated = False
     nominal = None
     for p in range(m):
         ends = frame_boundaries(inc.shape[0], m, p)[1:]
-        pressure, force = _frames(padded, ends, w, spec, output_interval)
+        if reading == "frame_average":
+            mean_force = _frame_average(cumulative, ends, m, output_interval)
+        else:
+            mean_force = _multiplexed(padded_inc, ends, m, spec, output_interval)
+        pressure, force = _saturate(mean_force, spec)
         if force.size:
             peaks[p] = force.max()
             max_pressure = max(max_pressure, float(pressure.max()))
