@@ -3,11 +3,14 @@
     density, poisson_ratio, shear_modulus
     interactions.<partner>.restitution | static_friction | rolling_friction
     bond.normal_stiffness | shear_stiffness | normal_strength | shear_strength | radius
-    particle_model.particle_radius | contact_radius
+    particle_model.particle_radius | contact_radius | contact_ratio
     bond.stiffness (= normal and shear stiffness together), bond.strength (= both strengths)
 
 Values are in the SI unit of the field (bond.radius in metres). The two `bond.*` aliases read
 the common value (an error when the pair differs) and write both fields.
+`particle_model.contact_ratio` is the dimensionless contact radius / particle radius: writing it sets
+the contact radius. Writing `particle_model.particle_radius` keeps that ratio (the contact radius
+follows), so a calibration may vary the radius and the ratio in any order.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ TOP = ("density", "poisson_ratio", "shear_modulus")
 INTERACTION = ("restitution", "static_friction", "rolling_friction")
 BOND = ("normal_stiffness", "shear_stiffness", "normal_strength", "shear_strength", "radius")
 PARTICLE = ("particle_radius", "contact_radius")
+CONTACT_RATIO = "particle_model.contact_ratio"
 ALIASES = {
     "bond.stiffness": ("bond.normal_stiffness", "bond.shear_stiffness"),
     "bond.strength": ("bond.normal_strength", "bond.shear_strength"),
@@ -37,6 +41,7 @@ def parameter_paths(data: dict[str, Any], aliases: bool = True) -> list[str]:
             paths += list(ALIASES)
     if data.get("particle_model") is not None:
         paths += [f"particle_model.{field}" for field in PARTICLE]
+        paths.append(CONTACT_RATIO)
     return paths
 
 
@@ -67,6 +72,9 @@ def _slot(data: dict[str, Any], path: str) -> tuple[dict[str, Any], str]:
 
 
 def get_value(data: dict[str, Any], path: str) -> float:
+    if path == CONTACT_RATIO and path in parameter_paths(data):
+        pm = data["particle_model"]
+        return float(pm["contact_radius"]) / float(pm["particle_radius"])
     values = []
     for stored in expand(data, path):
         holder, key = _slot(data, stored)
@@ -81,6 +89,20 @@ def set_value(data: dict[str, Any], path: str, value: float) -> list[tuple[str, 
     """Set a number in a card's JSON dict; returns (stored path, old, new, quantity dict or None)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise CardError([(path, f"the new value must be a number, got {value!r}")])
+    if path in (CONTACT_RATIO, "particle_model.particle_radius") and path in parameter_paths(data):
+        pm = data["particle_model"]
+        ratio = float(pm["contact_radius"]) / float(pm["particle_radius"])
+        old_radius = float(pm["particle_radius"])
+        radius = float(value) if path != CONTACT_RATIO else old_radius
+        ratio = float(value) if path == CONTACT_RATIO else ratio
+        done = []
+        if radius != old_radius:
+            pm["particle_radius"] = radius
+            done.append(("particle_model.particle_radius", old_radius, radius, None))
+        old_contact = float(pm["contact_radius"])
+        pm["contact_radius"] = ratio * radius
+        done.append(("particle_model.contact_radius", old_contact, ratio * radius, None))
+        return done
     done = []
     for stored in expand(data, path):
         holder, key = _slot(data, stored)
