@@ -36,6 +36,10 @@ high = 0.85
 [stages.refine]                          # secant search on the strongest factor if verification misses
 ```
 
+Each ``[stages.<name>]`` table is validated by that stage's settings model, defined next to the stage
+in ``workbench.calibration.stages.<module>`` (re-exported here: ``ScreeningStage``, ``PathStage``, ...);
+a stage's own checks of the whole plan (``Stage.check_plan``) run in the plan's validation.
+
 :func:`load_plan` reads and validates a file; :meth:`CalibrationPlan.check_card` validates the
 factor paths against the base card (each must name a number on the card). Every error is a
 :class:`PlanError` whose message names the field (``factors[2].path``, ``stages.rsm.center_points``)
@@ -51,21 +55,45 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    create_model,
+    field_validator,
+    model_validator,
+)
+
+from workbench.calibration.stages import STAGES as _REGISTRY
+from workbench.calibration.stages.optimise import OptimiseStage
+from workbench.calibration.stages.path import PathStage
+from workbench.calibration.stages.refine import RefineStage
+from workbench.calibration.stages.rsm import RsmStage, quadratic_terms, rsm_runs
+from workbench.calibration.stages.screening import ScreeningStage
+from workbench.calibration.stages.verify import VerifyStage
 
 __all__ = [
     "STAGES",
     "CalibrationPlan",
     "Factor",
+    "OptimiseStage",
+    "PathStage",
     "PlanError",
+    "RefineStage",
+    "RsmStage",
+    "ScreeningStage",
+    "Stages",
+    "VerifyStage",
     "example_names",
     "example_path",
     "load_plan",
     "quadratic_terms",
+    "rsm_runs",
 ]
 
-#: the stages in the order they run
-STAGES: tuple[str, ...] = ("screening", "path", "rsm", "optimise", "verify", "refine")
+#: the stages in the order they run (workbench.calibration.stages.STAGES)
+STAGES: tuple[str, ...] = tuple(_REGISTRY)
 
 _FACTOR_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -85,11 +113,6 @@ class PlanError(ValueError):
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-
-
-def quadratic_terms(k: int) -> int:
-    """Number of terms of a full quadratic model in k factors: 1 + 2k + k(k-1)/2."""
-    return 1 + 2 * k + k * (k - 1) // 2
 
 
 class Factor(_Strict):
@@ -138,92 +161,13 @@ class Target(_Strict):
     tolerance_pct: float = Field(default=1.0, gt=0, le=50, description="allowed |relative error|, percent")
 
 
-class ScreeningStage(_Strict):
-    """Plackett-Burman screening of every factor, plus centre points (seeds: see runner._seeds).
-
-    ``matrix``: a supplied coded design (runs x factors, in the order of ``factors``) instead of the
-    Plackett-Burman one.
-    """
-
-    design: Literal["plackett_burman", "supplied"] = "plackett_burman"
-    center_points: int = Field(default=1, ge=0, le=20)
-    matrix: list[list[float]] | None = None
-
-
-class PathStage(_Strict):
-    """The path towards the target along the factors the screening found significant.
-
-    ``equal_step`` (the paper's Table 6): ``steps`` equal steps across each factor's whole range, from
-    the end that gives the lower response to the one that gives the higher (by the sign of its
-    screening effect). ``steepest_ascent``: from the centre, proportional to the screening
-    coefficients, the largest moving ``step`` coded units per step, towards the target; points that
-    leave a factor's range are dropped (the range is the physically measured interval).
-    ``factors``: names to use instead of the screening's choice. The choice otherwise: the factors
-    significant at ``significance``, most contributing first, at most ``max_factors``; if fewer than
-    ``min_factors`` are significant, the next largest contributions fill up (and the report says so).
-    """
-
-    method: Literal["equal_step", "steepest_ascent"] = "equal_step"
-    steps: int = Field(default=5, ge=2, le=50)
-    step: float = Field(default=0.4, gt=0, le=2, description="coded units per step (steepest_ascent)")
-    factors: list[str] | None = None
-    min_factors: int = Field(default=3, ge=1)
-    max_factors: int = Field(default=3, ge=1)
-
-    @model_validator(mode="after")
-    def _counts(self) -> PathStage:
-        if self.min_factors > self.max_factors:
-            raise ValueError(f"@min_factors: {self.min_factors} is above max_factors {self.max_factors}")
-        return self
-
-
-class RsmStage(_Strict):
-    """Response surface around the best path point: the path's neighbouring points are -1 and +1.
-
-    The coded half-width of each factor is one path step (``half_width_steps`` steps). The box is
-    shifted inwards where it would leave a factor's range. ``box_behnken`` needs 3 or more factors;
-    ``central_composite`` uses ``alpha`` and ``face`` (default faced: star points on the box, so no
-    run leaves it). ``matrix``: a supplied coded design instead (runs x selected factors).
-    """
-
-    design: Literal["box_behnken", "central_composite", "supplied"] = "box_behnken"
-    center_points: int = Field(default=5, ge=0, le=30)
-    half_width_steps: float = Field(default=1.0, gt=0, le=5)
-    alpha: Literal["rotatable", "orthogonal"] = "rotatable"
-    face: Literal["circumscribed", "inscribed", "faced"] = "faced"
-    matrix: list[list[float]] | None = None
-
-
-class OptimiseStage(_Strict):
-    """Desirability (Derringer-Suich, target-is-best) on the fitted model, inside the coded box."""
-
-    method: Literal["desirability"] = "desirability"
-
-
-class VerifyStage(_Strict):
-    """``runs`` simulations at the chosen point, packing seeds ``seed + 1000 + i``."""
-
-    runs: int = Field(default=3, ge=1, le=50)
-
-
-class RefineStage(_Strict):
-    """When verification misses the target by more than the tolerance: a secant search on the factor
-    with the largest linear effect in the response surface (the others held at the chosen point),
-    with real simulations, at most ``max_iterations`` of them, inside the factor's range; then the
-    verification runs are repeated at the refined point. ``enabled = false``: report the miss only.
-    """
-
-    enabled: bool = True
-    max_iterations: int = Field(default=4, ge=1, le=20)
-
-
-class Stages(_Strict):
-    screening: ScreeningStage = Field(default_factory=ScreeningStage)
-    path: PathStage = Field(default_factory=PathStage)
-    rsm: RsmStage = Field(default_factory=RsmStage)
-    optimise: OptimiseStage = Field(default_factory=OptimiseStage)
-    verify: VerifyStage = Field(default_factory=VerifyStage)
-    refine: RefineStage = Field(default_factory=RefineStage)
+#: the plan's ``[stages]`` table: one ``[stages.<name>]`` per registered stage, validated by its ``Config``
+Stages = create_model(
+    "Stages",
+    __base__=_Strict,
+    __doc__="Settings of every stage (each stage's ``Config``, in workbench.calibration.stages).",
+    **{name: (cls.Config, Field(default_factory=cls.Config)) for name, cls in _REGISTRY.items()},
+)
 
 
 class CalibrationPlan(_Strict):
@@ -276,61 +220,8 @@ class CalibrationPlan(_Strict):
                 if p in paths:
                     raise ValueError(f"@factors[{i}].path: {p!r} is already varied by factor {paths[p]}")
                 paths[p] = f.name
-        k = len(self.factors)
-        sc = self.stages.screening
-        if sc.design == "supplied":
-            if sc.matrix is None:
-                raise ValueError("@stages.screening.matrix: design = 'supplied' needs a matrix")
-            _check_matrix(sc.matrix, k, "stages.screening.matrix")
-            runs = len(sc.matrix) + sc.center_points
-        else:
-            if sc.matrix is not None:
-                raise ValueError("@stages.screening.matrix: only with design = 'supplied'")
-            from workbench.calibration import designs
-
-            runs = len(designs.plackett_burman(k, center_points=sc.center_points))
-        if runs < k + 1:
-            raise ValueError(
-                f"@stages.screening.matrix: {runs} runs cannot estimate {k + 1} terms "
-                f"(intercept + {k} main effects); give at least {k + 1} runs"
-            )
-        path = self.stages.path
-        if path.factors is not None:
-            unknown = [n for n in path.factors if n not in names]
-            if unknown:
-                raise ValueError(f"@stages.path.factors: {unknown} not among the factors {names}")
-            if len(set(path.factors)) != len(path.factors) or not path.factors:
-                raise ValueError("@stages.path.factors: name each factor once, at least one")
-        n_sel_max = len(path.factors) if path.factors is not None else min(path.max_factors, k)
-        n_sel_min = len(path.factors) if path.factors is not None else min(path.min_factors, k)
-        rsm = self.stages.rsm
-        if rsm.design == "box_behnken" and n_sel_min < 3:
-            raise ValueError(
-                f"@stages.rsm.design: a Box-Behnken design needs 3 or more factors, but the path may "
-                f"select {n_sel_min}; use central_composite, or raise stages.path.min_factors to 3"
-            )
-        if rsm.design == "supplied":
-            if rsm.matrix is None:
-                raise ValueError("@stages.rsm.matrix: design = 'supplied' needs a matrix")
-            if path.factors is None:
-                raise ValueError("@stages.path.factors: a supplied rsm matrix needs the factors named")
-            _check_matrix(rsm.matrix, len(path.factors), "stages.rsm.matrix")
-        elif rsm.matrix is not None:
-            raise ValueError("@stages.rsm.matrix: only with design = 'supplied'")
-        if rsm.design == "central_composite" and n_sel_min < 2:
-            raise ValueError(
-                f"@stages.rsm.design: a central composite design needs 2 or more factors, but the path "
-                f"may select {n_sel_min}; raise stages.path.min_factors to 2"
-            )
-        for n_sel in range(n_sel_min, n_sel_max + 1):
-            runs = rsm_runs(rsm, n_sel)
-            terms = quadratic_terms(n_sel)
-            if runs < terms + 1:
-                raise ValueError(
-                    f"@stages.rsm: the {rsm.design} design for {n_sel} factors has {runs} runs, fewer "
-                    f"than the {terms} terms of the quadratic model plus one for the residual; "
-                    "add centre points or runs"
-                )
+        for stage in _REGISTRY.values():
+            stage.check_plan(self)
         return self
 
     # -------------------------------------------------------------------------------- helpers
@@ -359,26 +250,6 @@ class CalibrationPlan(_Strict):
         if problems:
             raise PlanError(problems)
         return problems
-
-
-def rsm_runs(rsm: RsmStage, k: int) -> int:
-    """Number of runs of the response-surface design for k factors (centre points included)."""
-    if rsm.design == "supplied":
-        return len(rsm.matrix or []) + rsm.center_points
-    from workbench.calibration import designs
-
-    if rsm.design == "box_behnken":
-        return len(designs.box_behnken(k, center_points=rsm.center_points))
-    return len(designs.central_composite(k, (rsm.center_points, 0), alpha=rsm.alpha, face=rsm.face))
-
-
-def _check_matrix(matrix: list[list[float]], k: int, field: str) -> None:
-    for r, row in enumerate(matrix):
-        if len(row) != k:
-            raise ValueError(f"@{field}[{r}]: {len(row)} values, expected one per factor ({k})")
-        for c, v in enumerate(row):
-            if not -3.0 <= v <= 3.0:
-                raise ValueError(f"@{field}[{r}][{c}]: coded value {v:g} outside -3..3")
 
 
 def _problems(err: ValidationError) -> list[tuple[str, str]]:

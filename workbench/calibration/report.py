@@ -138,8 +138,6 @@ def screening_sections(result, prefix: str = "screening") -> list[Section]:
 
 def rsm_sections(result, optimum=None, prefix: str = "rsm") -> list[Section]:
     """Report sections of an ``analysis.RSMResult`` (and an optional ``optimize.Optimum``)."""
-    from workbench.calibration.optimize import solutions_figure
-
     fit = pd.DataFrame(
         {
             "value": {
@@ -181,31 +179,38 @@ def rsm_sections(result, optimum=None, prefix: str = "rsm") -> list[Section]:
         )
     ]
     if optimum is not None:
-        point = pd.DataFrame({"coded": optimum.coded, **({"real": optimum.real} if optimum.real else {})})
-        sol = optimum.solutions
-        text = [
-            f"Target {optimum.target:g} +- {optimum.tolerance:g}: predicted {optimum.predicted:.4g}, "
-            f"desirability {optimum.desirability:.4f}, {100 * (1 - optimum.alpha):g} % prediction "
-            f"interval [{optimum.prediction_interval[0]:.4g}, {optimum.prediction_interval[1]:.4g}].",
-            f"{sol.count} of {sol.grid_points} grid points ({100 * sol.fraction:.2f} % of the box) "
-            f"predict within the tolerance: the optimum is not unique.",
-            *optimum.notes,
-        ]
-        extent = pd.DataFrame(
-            {
-                f"coded {b}": {n: (v[i] if v else float("nan")) for n, v in sol.extent_coded.items()}
-                for i, b in enumerate(("min", "max"))
-            }
-        )
-        sections.append(
-            Section(
-                title="Optimisation to the target (desirability)",
-                text="\n\n".join(text),
-                tables={f"{prefix}_optimum": point, f"{prefix}_solutions_extent": extent},
-                figures={f"{prefix}_solutions": solutions_figure(result, optimum)},
-            )
-        )
+        sections += optimum_sections(result, optimum, prefix)
     return sections
+
+
+def optimum_sections(result, optimum, prefix: str = "rsm") -> list[Section]:
+    """Report section of an ``optimize.Optimum`` found on the ``analysis.RSMResult`` ``result``."""
+    from workbench.calibration.optimize import solutions_figure
+
+    point = pd.DataFrame({"coded": optimum.coded, **({"real": optimum.real} if optimum.real else {})})
+    sol = optimum.solutions
+    text = [
+        f"Target {optimum.target:g} +- {optimum.tolerance:g}: predicted {optimum.predicted:.4g}, "
+        f"desirability {optimum.desirability:.4f}, {100 * (1 - optimum.alpha):g} % prediction "
+        f"interval [{optimum.prediction_interval[0]:.4g}, {optimum.prediction_interval[1]:.4g}].",
+        f"{sol.count} of {sol.grid_points} grid points ({100 * sol.fraction:.2f} % of the box) "
+        f"predict within the tolerance: the optimum is not unique.",
+        *optimum.notes,
+    ]
+    extent = pd.DataFrame(
+        {
+            f"coded {b}": {n: (v[i] if v else float("nan")) for n, v in sol.extent_coded.items()}
+            for i, b in enumerate(("min", "max"))
+        }
+    )
+    return [
+        Section(
+            title="Optimisation to the target (desirability)",
+            text="\n\n".join(text),
+            tables={f"{prefix}_optimum": point, f"{prefix}_solutions_extent": extent},
+            figures={f"{prefix}_solutions": solutions_figure(result, optimum)},
+        )
+    ]
 
 
 def _pairs(names):

@@ -22,9 +22,8 @@ from pathlib import Path
 
 import click
 
+from workbench.calibration.plan import STAGES
 from workbench.devices import check_device
-
-STAGE_NAMES = ("screening", "path", "rsm", "optimise", "verify", "refine")
 
 
 def _print_table(summary: dict) -> None:
@@ -64,7 +63,7 @@ def _print_table(summary: dict) -> None:
 @click.option("--example", help="run a shipped example plan instead of PLAN (e.g. 'paper')")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               help="output folder (default: ./calibration-<plan name>)")
-@click.option("--stage", type=click.Choice(STAGE_NAMES), help="stop after this stage")
+@click.option("--stage", type=click.Choice(STAGES), help="stop after this stage")
 @click.option("--workers", type=click.IntRange(min=1), help="local worker processes (default: core count)")
 @click.option("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
 @click.option("--library", type=click.Path(file_okay=False, path_type=Path),

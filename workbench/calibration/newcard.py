@@ -1,0 +1,137 @@
+"""The calibrated card: derived from the base card with every factor's value, and its evidence.
+
+Written to the library only when verification passed. The new version (``plan.new_version``) holds
+the final verification's values (the chosen factors, the others at their centres) and calibration
+evidence: the plan, every design and response, the screening analysis, the fitted model, the
+optimum with its solution set, the refinement (if any) and the verification runs.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from workbench.calibration.files import clean
+from workbench.calibration.stages.base import Context
+
+__all__ = ["evidence", "particle_model_changes", "write_card"]
+
+
+def evidence(ctx: Context, summary: dict) -> dict:
+    """The card's calibration evidence (``materials`` ``CalibrationEvidence``) from the run's summary."""
+    plan = ctx.plan
+    stages = summary["stages"]
+    responses = []
+    for stage in ("screening", "path", "rsm"):
+        for row in stages[stage]["runs"]:
+            responses.append({"stage": stage, **row})
+    for row in stages.get("refine", {}).get("iterations", [])[1:]:
+        responses.append({"stage": "refine", **row})
+    verification = stages.get("verify_refined") or stages["verify"]
+    chosen = stages["path"]["factors"]
+    kinds = [plan.stages.screening.design, plan.stages.path.method, plan.stages.rsm.design]
+    return clean(
+        {
+            "method": (
+                f"{plan.stages.screening.design} screening of {len(ctx.names)} factors, "
+                f"{plan.stages.path.method} path and {plan.stages.rsm.design} response surface on "
+                f"{', '.join(chosen)}, desirability to {ctx.target:g} N ({ctx.measurement_model}), "
+                f"{len(verification['runs'])} verification runs"
+                + (", after a secant refinement" if "verify_refined" in stages else "")
+            ),
+            "factors": [
+                {
+                    "path": f.path,
+                    "low": f.low,
+                    "high": f.high,
+                    "name": f.name,
+                    "label": f.label,
+                    "also": f.also,
+                    "selected": f.name in chosen,
+                }
+                for f in plan.factors
+            ],
+            "design": {
+                "kind": "+".join(kinds),
+                "screening": stages["screening"]["design"],
+                "path": {k: stages["path"][k] for k in ("method", "factors", "step_real")},
+                "rsm": stages["rsm"]["design"],
+            },
+            "responses": responses,
+            "fitted_model": stages["rsm"]["model"],
+            "measurement_model": ctx.measurement_model,
+            "target": ctx.target,
+            "verification_runs": [
+                {
+                    "force": r["response_N"],
+                    "seed": r["seed"],
+                    "relative_error_pct": r["relative_error_pct"],
+                }
+                for r in verification["runs"]
+            ],
+            "produced_by": "workbench calibrate",
+            "notes": plan.note,
+            "extra": {
+                "plan": plan.model_dump(mode="json"),
+                "base_card": {"ref": ctx.card.ref, "content_hash": ctx.card.content_hash},
+                "screening_analysis": stages["screening"]["analysis"],
+                "selection": stages["screening"]["selection"],
+                "optimum": stages["optimise"]["optimum"],
+                "refinement": stages.get("refine"),
+                "final_values": verification["values"],
+                "tolerance_pct": ctx.tolerance_pct,
+            },
+        }
+    )
+
+
+def particle_model_changes(card, drop: dict[str, Any]) -> dict[str, float]:
+    """The calibrated values hold for the particle model they were found with: when the plan's drop
+    settings override the card's particle or contact radius, the new card records the ones used
+    (a contact radius not given keeps the card's contact/particle ratio, as the drop study does)."""
+    pm = card.particle_model
+    if pm is None or ("particle_radius_mm" not in drop and "contact_radius_mm" not in drop):
+        return {}
+    radius = float(drop.get("particle_radius_mm") or pm.particle_radius * 1e3) * 1e-3
+    contact = drop.get("contact_radius_mm")
+    contact = float(contact) * 1e-3 if contact else radius * pm.contact_radius / pm.particle_radius
+    changes = {}
+    if not math.isclose(radius, pm.particle_radius, rel_tol=1e-12):
+        changes["particle_model.particle_radius"] = radius
+    if not math.isclose(contact, pm.contact_radius, rel_tol=1e-12):
+        changes["particle_model.contact_radius"] = contact
+    return changes
+
+
+def write_card(ctx: Context, library, summary: dict) -> dict:
+    """Derive the calibrated card and add it to ``library``: ``{"ref", "content_hash", "path"}``.
+
+    The same calibration rerun on another day differs only in the derivation date: the card already
+    stored is kept. Anything else under that version is a real conflict (``CardError``).
+    """
+    from materials import CardError
+
+    plan = ctx.plan
+    verification = summary["stages"].get("verify_refined") or summary["stages"]["verify"]
+    values = verification["values"]
+    changes = {p: float(values[f.name]) for f in plan.factors for p in f.paths}
+    changes.update(particle_model_changes(ctx.card, plan.drop))
+    note = plan.note or f"calibrated by plan {plan.name} to {ctx.target:g} N ({ctx.measurement_model})"
+    card = ctx.card.derive(
+        changes,
+        version=plan.new_version,
+        note=note,
+        calibration=evidence(ctx, summary),
+        produced_by="workbench calibrate",
+    )
+    try:
+        path = library.add(card)
+    except CardError:
+        held = library.resolve(card.ref)
+        if held.calibration is None or held.calibration.model_dump() != card.calibration.model_dump():
+            raise
+        card, path = (
+            held,
+            next(e.path for e in library.entries() if e.name == card.name and e.version == card.version),
+        )
+    return {"ref": card.ref, "content_hash": card.content_hash, "path": str(path)}

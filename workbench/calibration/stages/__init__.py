@@ -1,0 +1,30 @@
+"""The calibration stages, one module each, and the table the runner and the plan read.
+
+To add a stage: a module here with a :class:`~workbench.calibration.stages.base.Stage` subclass (its
+``name``, its settings ``Config``, ``run``), and one entry in :data:`STAGES` at the place in the
+order where it runs. The plan then accepts ``[stages.<name>]``, ``workbench calibrate --stage``
+offers it, and the runner runs it. See docs/interfaces.md (calibration runner).
+"""
+
+from __future__ import annotations
+
+from workbench.calibration.stages.base import (
+    Context,
+    Handovers,
+    Stage,
+    StageConfig,
+    StageResult,
+)
+from workbench.calibration.stages.optimise import Optimise
+from workbench.calibration.stages.path import TargetPath
+from workbench.calibration.stages.refine import Refine
+from workbench.calibration.stages.rsm import ResponseSurface
+from workbench.calibration.stages.screening import Screening
+from workbench.calibration.stages.verify import Verify
+
+__all__ = ["STAGES", "Context", "Handovers", "Stage", "StageConfig", "StageResult"]
+
+#: every stage, by name, in the order a calibration runs them
+STAGES: dict[str, type[Stage]] = {
+    cls.name: cls for cls in (Screening, TargetPath, ResponseSurface, Optimise, Verify, Refine)
+}
