@@ -28,7 +28,7 @@ def rows(card: MaterialCard) -> list[Row]:
     """Every stored parameter of the card with unit and provenance, in parameter-path order."""
     out = []
     for path in card.parameter_paths():
-        if path in _paths.ALIASES:
+        if path in _paths.ALIASES or path == _paths.CONTACT_RATIO:  # computed from stored fields
             continue
         node: object = card
         for part in path.split("."):
@@ -62,8 +62,8 @@ def table(card: MaterialCard) -> str:
     pm = card.particle_model
     if pm is not None:
         lines.append(
-            f"particle model: packing {pm.packing}, density scaling {pm.density_scaling}"
-            + (f"; {pm.note}" if pm.note else "")
+            f"particle model: packing {pm.packing}, assembly {pm.assembly}, "
+            f"density scaling {pm.density_scaling}" + (f"; {pm.note}" if pm.note else "")
         )
     if card.bond is not None:
         lines.append(f"bond formation: {card.bond.formation.rule} at t = {card.bond.formation.time:g} s")
@@ -84,8 +84,8 @@ def table(card: MaterialCard) -> str:
         c = card.calibration
         runs = ", ".join(f"{v.force:g}" for v in c.verification_runs)
         lines.append(
-            f"calibration: {c.design.kind} over {', '.join(f.path for f in c.factors)}; "
-            f"verification runs {runs or 'none'} N"
+            f"calibration: {c.design.kind} over {', '.join(f.path for f in c.factors)}, matched under "
+            f"'{c.measurement_model}'; verification runs {runs or 'none'} N"
         )
     if card.derivation is not None:
         d = card.derivation
@@ -124,6 +124,9 @@ def _pair_material(a: MaterialCard, b: MaterialCard) -> tuple[float, float, floa
     e_ij = 2.0 * (1 - nu**2) * e_star
     return e_star, g_star, e_ij, nu
 
+
+#: relative margin on the create_bonds cutoff 2 x contact radius (round-off of lattice neighbours at it)
+BOND_CUTOFF_MARGIN = 1e-6
 
 #: the line after which the snippet expects the box and the particles to exist
 BOX_MARKER = (
@@ -171,9 +174,27 @@ def lammps(card: MaterialCard, partners: dict[str, MaterialCard]) -> str:
             f"# particles of type 1 ({card.name}): radius {pm.particle_radius:g} m -> diameter "
             f"2 x {pm.particle_radius:g} = {2 * pm.particle_radius:g} m ('set type 1 diameter')"
         )
+        if pm.assembly == "gapped":
+            w(
+                f"# assembly 'gapped': place the centres as a {pm.packing} packing of spheres of the CONTACT "
+                f"radius {pm.contact_radius:g} m"
+            )
+            w(
+                f"#   (nearest neighbours 2 x {pm.contact_radius:g} = {2 * pm.contact_radius:g} m apart), so "
+                f"bonded neighbours' physical spheres are {2 * (pm.contact_radius - pm.particle_radius):g} m "
+                "apart and only the bonds join them"
+            )
+        else:
+            w(
+                f"# assembly 'touching': place the centres as a {pm.packing} packing of these spheres "
+                f"(nearest neighbours {2 * pm.particle_radius:g} m apart)"
+            )
         if card.density_kind == "bulk" and pm.density_scaling == "match_bulk_mass":
             w(f"# card density {card.density.value:g} kg/m^3 is a BULK density: set the particle density to")
-            w(f"#   {card.density.value:g} x body volume / (particle count x 4/3 pi r^3) for your packing,")
+            w(
+                f"#   {card.density.value:g} x body volume / (particle count x 4/3 pi r^3), r the physical "
+                f"radius {pm.particle_radius:g} m, for your packing,"
+            )
             w(
                 "#   so the packed body has the real body's mass "
                 "(the card's density scaling 'match_bulk_mass')"
@@ -269,16 +290,19 @@ def lammps(card: MaterialCard, partners: dict[str, MaterialCard]) -> str:
         w("#   damping 0 0 0 0 (EDEM bonds are undamped). NOTE: bpm/rotational breaks a bond when")
         w("#   f_r/f_r,c + |f_s|/f_s,c + |tau_b|/tau_b,c + |tau_t|/tau_t,c >= 1; EDEM breaks it when")
         w("#   -F_n/A + |M_t| R_B/I > sigma_c or |F_t|/A + |M_n| R_B/J > tau_c, so breakage differs.")
-        w(f"#   Bonds form between pairs closer than the sum of contact radii ({b.formation.rule}); with")
+        w(f"#   Bonds form between pairs at most the sum of contact radii apart ({b.formation.rule});")
         if pm is not None:
+            # 1e-6 above 2 Rc: lattice neighbours of a gapped assembly sit exactly at 2 Rc, and without the
+            # margin LAMMPS's round-off drops part of them (as geometry.bond_candidates allows for)
+            cutoff = 2 * pm.contact_radius * (1 + BOND_CUTOFF_MARGIN)
             w(
-                f"#   contact radius {pm.contact_radius:g} m: bond pairs closer than"
-                f" {2 * pm.contact_radius:g} m, e.g."
+                f"#   with contact radius {pm.contact_radius:g} m: bond pairs up to "
+                f"{2 * pm.contact_radius:g} m apart (+{BOND_CUTOFF_MARGIN:g} relative for round-off), e.g."
             )
             w("#   read them with read_data, or create them BEFORE the bond_style line below (create_bonds")
             w("#   needs zero 1-2 weights, bpm with overlay/pair needs them 1):")
             w("#     special_bonds lj/coul 0 1 1")
-            w(f"#     create_bonds many all all 1 0.0 {2 * pm.contact_radius:g}")
+            w(f"#     create_bonds many all all 1 0.0 {cutoff:.10g}")
             w("#     special_bonds lj/coul 1 1 1")
         w("# Bond forces act in parallel with the contact (overlay/pair yes), as in EDEM.")
         w("special_bonds lj/coul 1 1 1")

@@ -51,9 +51,12 @@ def _unknown(data: dict[str, Any], path: str) -> CardError:
 
 
 def expand(data: dict[str, Any], path: str) -> tuple[str, ...]:
-    """The stored paths a path stands for (an alias stands for two); a CardError if unknown."""
+    """The stored paths a path stands for (an alias stands for two, the contact ratio for the two
+    radii it is computed from); a CardError if unknown."""
     if not isinstance(path, str) or path not in parameter_paths(data):
         raise _unknown(data, path)
+    if path == CONTACT_RATIO:
+        return ("particle_model.contact_radius", "particle_model.particle_radius")
     return ALIASES.get(path, (path,))
 
 

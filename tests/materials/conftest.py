@@ -7,9 +7,9 @@ import pytest
 from materials import Library
 
 
-def builtin_dict(name: str) -> dict:
+def builtin_dict(name: str, version: str = "1.0.0") -> dict:
     """A fresh copy of a shipped card's JSON, without its content hash."""
-    data = json.loads((files("materials") / "builtin" / f"{name}@1.0.0.json").read_text(encoding="utf-8"))
+    data = json.loads((files("materials") / "builtin" / f"{name}@{version}.json").read_text(encoding="utf-8"))
     data.pop("content_hash")
     return copy.deepcopy(data)
 
@@ -17,6 +17,12 @@ def builtin_dict(name: str) -> dict:
 @pytest.fixture
 def pot_dict() -> dict:
     return builtin_dict("sunflower-pot-50")
+
+
+@pytest.fixture
+def pot2_dict() -> dict:
+    """sunflower-pot-50@2.0.0: the paper's values with the gapped particle model."""
+    return builtin_dict("sunflower-pot-50", "2.0.0")
 
 
 @pytest.fixture

@@ -22,6 +22,7 @@ def test_no_builtin_problems(builtin):
     assert [(e.name, e.version, e.origin) for e in builtin[2].entries()] == [
         ("q235-steel", "1.0.0", "builtin"),
         ("sunflower-pot-50", "1.0.0", "builtin"),
+        ("sunflower-pot-50", "2.0.0", "builtin"),
     ]
 
 
@@ -151,7 +152,11 @@ def test_stored_box_behnken_responses_reproduce_the_stored_model(builtin):
 
 def test_builtin_hashes_are_stable(builtin):
     pot, steel, lib = builtin
-    again = Library(lib.user_dir).resolve("sunflower-pot-50")
+    again = Library(lib.user_dir).resolve("sunflower-pot-50@1.0.0")
     assert again.content_hash == pot.content_hash
+    # released hashes: results files record them, so a schema change must not move them
+    assert pot.content_hash == "ad9452a9e05c4420c781d25a54c08785a633305404f52ca6f8e04eb5b872d685"
+    latest = Library(lib.user_dir).resolve("sunflower-pot-50")
+    assert latest.version == "2.0.0" and latest.content_hash not in (pot.content_hash, steel.content_hash)
     assert len(pot.content_hash) == 64 and pot.content_hash != steel.content_hash
     assert math.isfinite(pot.get("bond.stiffness"))

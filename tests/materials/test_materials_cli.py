@@ -29,7 +29,7 @@ def run(tmp_path):
 
 
 def write_derived(tmp_path, **changes):
-    card = Library(tmp_path / "scratch").resolve(POT).derive(changes, "1.1.0", note="cli test")
+    card = Library(tmp_path / "scratch").resolve(f"{POT}@1.0.0").derive(changes, "1.1.0", note="cli test")
     path = tmp_path / "new.json"
     path.write_text(card.to_json(), encoding="utf-8")
     return path, card
@@ -37,11 +37,13 @@ def write_derived(tmp_path, **changes):
 
 def test_list_text_and_json(run):
     out = run("list").output
-    assert re.search(rf"^{POT}@1.0.0\s+builtin\s+[0-9a-f]{{12}}\s+\(latest\)$", out, re.M)
+    assert re.search(rf"^{POT}@1.0.0\s+builtin\s+ad9452a9e05c$", out, re.M)  # not the latest any more
+    assert re.search(rf"^{POT}@2.0.0\s+builtin\s+[0-9a-f]{{12}}\s+\(latest\)$", out, re.M)
     data = json.loads(run("list", "--json").output)
     assert {(c["name"], c["version"], c["origin"]) for c in data["cards"]} == {
         ("q235-steel", "1.0.0", "builtin"),
         (POT, "1.0.0", "builtin"),
+        (POT, "2.0.0", "builtin"),
     }
     assert data["problems"] == [] and data["library"] == str(run.lib_dir)
 
@@ -105,7 +107,7 @@ def test_add_then_refuse_a_different_card_under_the_same_version(run, tmp_path):
     other, _ = write_derived(tmp_path, **{"bond.radius": 1.7e-3})
     result = run("add", str(other), ok=False)
     assert "already exists with different content" in result.stderr
-    assert f"{POT}@1.1.0" in run("show", POT).output
+    assert card.content_hash in run("show", f"{POT}@1.1.0").output  # the first card is the one kept
 
 
 def test_diff_refs_and_files(run, tmp_path):
@@ -120,6 +122,25 @@ def test_diff_refs_and_files(run, tmp_path):
     assert changed["calibration"][1] is None  # evidence is not inherited by a derived version
     assert "calibration: {object with 11 fields} -> None" in out
     assert run("diff", POT, f"{POT}@latest").output.strip().endswith("identical")
+
+
+def test_diff_of_the_two_builtin_pots_is_the_particle_model_and_notes(run):
+    data = json.loads(run("diff", f"{POT}@1.0.0", f"{POT}@2.0.0", "--json").output)
+    changed = {c["path"]: (c["a"], c["b"]) for c in data["changes"]}
+    assert set(changed) == {
+        "version",
+        "description",
+        "particle_model.assembly",
+        "particle_model.contact_radius",
+        "particle_model.note",
+        "target.sensor",
+        "calibration.measurement_model",
+        "calibration.notes",
+        "provenance.notes",
+    }
+    assert changed["particle_model.assembly"][1] == "gapped"
+    assert changed["particle_model.contact_radius"] == (1.05e-3, 1.1e-3)
+    assert changed["calibration.measurement_model"] == ("tekscan", "sampled")
 
 
 def test_export_formats(run, tmp_path):
@@ -138,6 +159,9 @@ def test_schema(run, tmp_path):
     schema = json.loads(run("schema").output)
     assert schema["title"] == "MaterialCard" and "bond" in schema["properties"]
     assert schema["properties"]["content_hash"]["pattern"] == "^[0-9a-f]{64}$"  # stored files carry it
+    assembly = schema["$defs"]["ParticleModel"]["properties"]["assembly"]
+    assert (assembly["enum"], assembly["default"]) == (["touching", "gapped"], "touching")
+    assert "assembly" not in schema["$defs"]["ParticleModel"]["required"]  # old cards omit it
     out = tmp_path / "schema.json"
     run("schema", "--out", str(out))
     assert json.loads(out.read_text()) == schema

@@ -14,20 +14,24 @@ from materials import CardError, Library, MaterialCard, default_user_dir, load_c
 from materials.library import ENV_VAR
 
 POT = "sunflower-pot-50"
+V1 = f"{POT}@1.0.0"  # the parent the derive tests pin (2.0.0 is the latest built-in)
+LATEST = "2.0.0"
 
 
 def test_reference_forms(lib):
     a = lib.resolve(POT)
-    assert a.ref == f"{POT}@1.0.0"
+    assert a.ref == f"{POT}@{LATEST}"
     assert lib.resolve(f"{POT}@latest").content_hash == a.content_hash
-    assert lib.resolve(f"{POT}@1.0.0").content_hash == a.content_hash
+    assert lib.resolve(f"{POT}@{LATEST}").content_hash == a.content_hash
+    older = lib.resolve(V1)
+    assert older.ref == V1 and older.content_hash != a.content_hash
 
 
 @pytest.mark.parametrize(
     "ref, words",
     [
         ("no-such-card", "no card named 'no-such-card'"),
-        (f"{POT}@9.9.9", "has no version 9.9.9; versions: 1.0.0"),
+        (f"{POT}@9.9.9", "has no version 9.9.9; versions: 1.0.0, 2.0.0$"),
         (f"{POT}@1.0", "not a semantic version"),
         ("Pot Card", "name must be lower-case"),
     ],
@@ -54,14 +58,15 @@ def test_hash_is_of_content(pot_dict):
 
 
 def test_latest_is_highest_semantic_version(lib):
-    for version in ("1.2.0", "1.10.0", "1.9.3"):
-        lib.add(lib.resolve(f"{POT}@1.0.0").derive({"bond.radius": 1.6e-3}, version, note="test"))
-    assert lib.versions(POT) == ["1.0.0", "1.2.0", "1.9.3", "1.10.0"]
-    assert lib.resolve(POT).version == "1.10.0"
+    for version in ("2.2.0", "2.10.0", "2.9.3"):
+        lib.add(lib.resolve(f"{POT}@{LATEST}").derive({"bond.radius": 1.6e-3}, version, note="test"))
+    lib.add(lib.resolve(V1).derive({"bond.radius": 1.6e-3}, "1.10.0", note="a newer 1.x is not the latest"))
+    assert lib.versions(POT) == ["1.0.0", "1.10.0", "2.0.0", "2.2.0", "2.9.3", "2.10.0"]
+    assert lib.resolve(POT).version == "2.10.0"
 
 
 def test_add_is_atomic_and_immutable(lib):
-    pot = lib.resolve(POT)
+    pot = lib.resolve(V1)
     new = pot.derive({"bond.radius": 1.6e-3}, "1.1.0", note="first")
     path = lib.add(new)
     assert path == lib.user_dir / f"{POT}@1.1.0.json"
@@ -81,7 +86,7 @@ def test_builtin_version_cannot_be_replaced(lib):
 
 
 def test_missing_partner_card_refused(lib, pot_dict):
-    pot_dict["version"] = "2.0.0"
+    pot_dict["version"] = "3.0.0"  # a version no card holds yet
     pot_dict["interactions"]["hdpe-plastic"] = pot_dict["interactions"]["q235-steel"]
     card = MaterialCard.from_dict(pot_dict)
     with pytest.raises(CardError) as info:
@@ -93,7 +98,7 @@ def test_missing_partner_card_refused(lib, pot_dict):
 
 
 def test_derive_records_changes(lib):
-    pot = lib.resolve(POT)
+    pot = lib.resolve(V1)
     new = pot.derive(
         {"interactions.q235-steel.static_friction": 0.80, "bond.stiffness": 0.9e6},
         "1.1.0",
@@ -116,7 +121,7 @@ def test_derive_records_changes(lib):
 
 
 def test_derive_with_calibration_marks_values_calibrated(lib):
-    pot = lib.resolve(POT)
+    pot = lib.resolve(V1)
     evidence = {
         "factors": [{"path": "bond.radius", "low": 1.3e-3, "high": 2.2e-3, "runner_extra": [1, 2]}],
         "design": {"kind": "box_behnken", "points": [[0.0], [1.0]]},
@@ -171,11 +176,16 @@ def test_numpy_evidence_is_converted():
 )
 def test_derive_refusals(lib, kwargs, words):
     with pytest.raises(CardError, match=words):
-        lib.resolve(POT).derive(**kwargs)
+        lib.resolve(V1).derive(**kwargs)
+
+
+def test_derive_below_the_latest_parent_refused(lib):
+    with pytest.raises(CardError, match="1.1.0 is not above the parent version 2.0.0"):
+        lib.resolve(POT).derive({"bond.radius": 1.6e-3}, "1.1.0", note="x")
 
 
 def test_unknown_parameter_path_lists_valid_paths(lib):
-    pot = lib.resolve(POT)
+    pot = lib.resolve(V1)
     with pytest.raises(CardError) as info:
         pot.get("interactions.q235-steel.friction")
     assert "interactions.q235-steel.static_friction" in str(info.value) and "bond.radius" in str(info.value)
@@ -186,8 +196,18 @@ def test_unknown_parameter_path_lists_valid_paths(lib):
         steel.get("bond.radius")
 
 
+def test_contact_ratio_is_read_and_written_but_holds_no_provenance(lib):
+    pot = lib.resolve(V1)
+    assert pot.get("particle_model.contact_ratio") == pytest.approx(1.05, rel=1e-12)
+    with pytest.raises(CardError, match="holds no provenance of its own"):
+        pot.quantity("particle_model.contact_ratio")
+    new = pot.derive({"particle_model.contact_ratio": 1.2}, "1.1.0", note="x")
+    assert new.particle_model.contact_radius == pytest.approx(1.2e-3, rel=1e-12)
+    assert [c.path for c in new.derivation.changes] == ["particle_model.contact_radius"]
+
+
 def test_alias_with_differing_fields_is_an_error(lib):
-    card = lib.resolve(POT).derive({"bond.shear_stiffness": 0.9e6}, "1.1.0", note="x")
+    card = lib.resolve(V1).derive({"bond.shear_stiffness": 0.9e6}, "1.1.0", note="x")
     with pytest.raises(CardError, match="differ"):
         card.get("bond.stiffness")
 
@@ -201,10 +221,12 @@ def test_pair_found_from_either_side(lib):
 
 
 def test_pair_from_partner_side_uses_the_named_version(lib):
-    lib.add(lib.resolve(POT).derive({"interactions.q235-steel.static_friction": 0.8}, "1.1.0", note="x"))
+    lib.add(lib.resolve(V1).derive({"interactions.q235-steel.static_friction": 0.8}, "1.1.0", note="x"))
+    lib.add(lib.resolve(POT).derive({"interactions.q235-steel.static_friction": 0.81}, "2.1.0", note="y"))
     steel = lib.resolve("q235-steel")
-    assert steel.interaction(POT).static_friction.value == 0.8  # bare name: latest
-    assert steel.interaction(f"{POT}@1.0.0").static_friction.value == 0.79
+    assert steel.interaction(POT).static_friction.value == 0.81  # bare name: latest (2.1.0)
+    assert steel.interaction(f"{POT}@1.1.0").static_friction.value == 0.8
+    assert steel.interaction(V1).static_friction.value == 0.79
 
 
 def test_pair_defined_on_neither_card(lib):
@@ -229,23 +251,23 @@ def test_conflicting_pair_on_both_cards(steel_dict, pot_dict):
 
 
 def test_damaged_files_reported_by_name_rest_usable(lib):
-    good = lib.resolve(POT).derive({"bond.radius": 1.6e-3}, "1.1.0", note="good")
+    good = lib.resolve(POT).derive({"bond.radius": 1.6e-3}, "2.1.0", note="good")
     lib.add(good)
     d = lib.user_dir
-    (d / f"{POT}@1.2.0.json").write_text('{"name": "sunflower-pot-50", "vers', encoding="utf-8")  # cut short
-    bad = json.loads(lib.resolve(POT).derive({"bond.radius": 1.7e-3}, "1.3.0", note="x").to_json())
+    (d / f"{POT}@2.2.0.json").write_text('{"name": "sunflower-pot-50", "vers', encoding="utf-8")  # cut short
+    bad = json.loads(lib.resolve(POT).derive({"bond.radius": 1.7e-3}, "2.3.0", note="x").to_json())
     bad["bond"]["radius"]["value"] = 2.0  # edited by hand: invalid and hash mismatch
-    (d / f"{POT}@1.3.0.json").write_text(json.dumps(bad), encoding="utf-8")
+    (d / f"{POT}@2.3.0.json").write_text(json.dumps(bad), encoding="utf-8")
     (d / "misnamed.json").write_text(good.to_json(), encoding="utf-8")
     problems = {Path(p.path).name: p.message for p in lib.problems}
-    assert set(problems) == {f"{POT}@1.2.0.json", f"{POT}@1.3.0.json", "misnamed.json"}
-    assert "not valid JSON" in problems[f"{POT}@1.2.0.json"]
-    assert "bond.radius.value" in problems[f"{POT}@1.3.0.json"]
-    assert f"must be named {POT}@1.1.0.json" in problems["misnamed.json"]
-    assert lib.versions(POT) == ["1.0.0", "1.1.0"]
-    assert lib.resolve(POT).version == "1.1.0"
-    with pytest.raises(CardError, match=f"unusable file .*{POT}@1.2.0.json"):
-        lib.resolve(f"{POT}@1.2.0")
+    assert set(problems) == {f"{POT}@2.2.0.json", f"{POT}@2.3.0.json", "misnamed.json"}
+    assert "not valid JSON" in problems[f"{POT}@2.2.0.json"]
+    assert "bond.radius.value" in problems[f"{POT}@2.3.0.json"]
+    assert f"must be named {POT}@2.1.0.json" in problems["misnamed.json"]
+    assert lib.versions(POT) == ["1.0.0", "2.0.0", "2.1.0"]
+    assert lib.resolve(POT).version == "2.1.0"  # the damaged higher versions are not the latest
+    with pytest.raises(CardError, match=f"unusable file .*{POT}@2.2.0.json"):
+        lib.resolve(f"{POT}@2.2.0")
 
 
 def test_user_dir_defaults(monkeypatch, tmp_path):
@@ -266,17 +288,20 @@ def test_user_dir_defaults(monkeypatch, tmp_path):
 
 def test_listing_does_not_create_the_folder(tmp_path):
     lib = Library(tmp_path / "never")
-    assert [e.name for e in lib.entries()] == ["q235-steel", POT]
+    listed = [(e.name, e.version) for e in lib.entries()]
+    assert listed == [("q235-steel", "1.0.0"), (POT, "1.0.0"), (POT, LATEST)]
     assert not (tmp_path / "never").exists()
 
 
 def test_derive_allocates_next_version(lib):
+    """The new version bumps the latest stored version of the name, whichever version is the parent."""
     a = lib.derive(POT, {"bond.radius": 1.6e-3}, note="a")
     b = lib.derive(POT, {"bond.radius": 1.7e-3}, note="b", bump="patch")
-    c = lib.derive(f"{POT}@1.0.0", {"bond.radius": 1.8e-3}, note="c", bump="major")
-    assert (a.version, b.version, c.version) == ("1.1.0", "1.1.1", "2.0.0")
-    assert b.derivation.parent_version == "1.1.0" and c.derivation.parent_version == "1.0.0"
-    assert lib.versions(POT) == ["1.0.0", "1.1.0", "1.1.1", "2.0.0"]
+    c = lib.derive(V1, {"bond.radius": 1.8e-3}, note="c", bump="major")
+    d = lib.derive(V1, {"bond.radius": 1.9e-3}, note="d")
+    assert (a.version, b.version, c.version, d.version) == ("2.1.0", "2.1.1", "3.0.0", "3.1.0")
+    assert [x.derivation.parent_version for x in (a, b, c, d)] == ["2.0.0", "2.1.0", "1.0.0", "1.0.0"]
+    assert lib.versions(POT) == ["1.0.0", "2.0.0", "2.1.0", "2.1.1", "3.0.0", "3.1.0"]
 
 
 def test_concurrent_derives_lose_nothing(tmp_path):
@@ -291,11 +316,12 @@ def test_concurrent_derives_lose_nothing(tmp_path):
     lib = Library(user_dir)
     assert lib.problems == []
     versions = lib.versions(POT)
-    assert versions == ["1.0.0"] + [f"1.{i}.0" for i in range(1, workers * count + 1)]
-    assert sorted(v for m in made for v in m) == sorted(versions[1:])  # each call got its own version
-    values = sorted(
-        lib.resolve(f"{POT}@{v}").get("interactions.q235-steel.static_friction") for v in versions[1:]
-    )
+    # the workers derive from 1.0.0; new versions bump the latest stored one (built-in 2.0.0)
+    assert versions == ["1.0.0", LATEST] + [f"2.{i}.0" for i in range(1, workers * count + 1)]
+    derived = versions[2:]
+    assert sorted(v for m in made for v in m) == sorted(derived)  # each call got its own version
+    assert {lib.resolve(f"{POT}@{v}").derivation.parent_version for v in derived} == {"1.0.0"}
+    values = sorted(lib.resolve(f"{POT}@{v}").get("interactions.q235-steel.static_friction") for v in derived)
     assert values == pytest.approx([0.5 + 0.001 * k for k in range(workers * count)], abs=1e-12)
     files = sorted(p.name for p in Path(user_dir).iterdir())
     assert len(files) == workers * count and all(f.endswith(".json") for f in files)  # no temp files left
@@ -313,12 +339,12 @@ def test_concurrent_adds_of_one_version_keep_exactly_one(tmp_path):
     assert len(winners) == 1
     assert all("already exists with different content" in r for r in results if r.startswith("refused"))
     lib = Library(user_dir)
-    assert lib.problems == [] and lib.versions(POT) == ["1.0.0", "1.1.0"]
+    assert lib.problems == [] and lib.versions(POT) == ["1.0.0", "1.1.0", LATEST]
     assert lib.resolve(f"{POT}@1.1.0").content_hash == winners[0]
 
 
 def test_cards_compare_by_content_and_pickle_light(lib, pot_dict):
-    resolved = lib.resolve(POT)
+    resolved = lib.resolve(V1)
     plain = MaterialCard.from_dict(pot_dict)  # same content, knows no library
     assert resolved == plain and hash(resolved) == hash(plain)
     assert resolved != plain.derive({"bond.radius": 1.6e-3}, "1.1.0", note="x")
