@@ -12,7 +12,7 @@ import copy
 import datetime as _dt
 import hashlib
 import json
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal, Protocol
 
 from pydantic import (
     BaseModel,
@@ -45,9 +45,6 @@ from materials.quantities import (
 )
 from materials.versions import NAME_PATTERN, VERSION_PATTERN, is_name, parse_ref, parse_version
 
-if TYPE_CHECKING:
-    from materials.library import Library
-
 SCHEMA_VERSION = 1
 
 #: a material denser than this (minerals, metals, glass) with a shear modulus below
@@ -56,6 +53,16 @@ DENSE_DENSITY = 2000.0
 DENSE_MIN_SHEAR_MODULUS = 1e6
 
 _FROZEN = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class CardSource(Protocol):
+    """Where a card came from, asked for partner cards by reference ('name' or 'name@version').
+
+    ``materials.Library`` is one; the card needs nothing else of it (so this module does not import
+    the library, which imports it).
+    """
+
+    def resolve(self, ref: str) -> MaterialCard: ...
 
 
 class Interaction(BaseModel):
@@ -222,7 +229,7 @@ class MaterialCard(BaseModel):
     calibration: CalibrationEvidence | None = None
     derivation: Derivation | None = None
 
-    _library: Library | None = PrivateAttr(default=None)
+    _library: CardSource | None = PrivateAttr(default=None)  # set by the library that loaded the card
 
     @field_validator("interactions")
     @classmethod
