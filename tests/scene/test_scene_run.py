@@ -80,7 +80,9 @@ def test_two_spheres_and_a_plate(tmp_path, device):
 
     # attributes: the validated spec (defaults filled in), no cards, the groups of particles
     assert r.spec["simulation"]["gravity"] == [0.0, 0.0, -9.81]
-    assert r.spec["spheres"][1]["position"] == [0.05, 0.0, 0.02]
+    # the loose spheres are recorded as columns (one value where all spheres share it)
+    assert r.spec["spheres"]["position"][1] == [0.05, 0.0, 0.02]
+    assert r.spec["spheres"]["material"] == "rubber" and r.spec["spheres"]["radius"] == 0.005
     assert r.spec["resolved"]["interactions"][0]["source"] == "spec"
     assert r.cards == [] and r.attrs["particle_groups"]["spheres"] == [0, 2]
     assert r.bond_pairs.shape == (0, 2) and r.bond_intact.shape == (r.output_count, 0)

@@ -265,7 +265,7 @@ def test_toml_spec_with_defaults(tmp_path):
     assert s.simulation.gravity == (0.0, 0.0, -9.81)
     assert s.simulation.output_interval_s == pytest.approx(0.005)  # duration / 100
     assert s.simulation.time_step is None and s.simulation.device == "cpu"
-    assert s.spheres[0].velocity == (0.0, 0.0, 0.0) and s.spheres[0].kinematic is False
+    assert s.spheres.velocity[0].tolist() == [0.0, 0.0, 0.0] and not s.spheres.kinematic[0]
     # one sphere and no walls: nothing can touch, so no interaction is required
     assert s.touching_pairs() == {}
 

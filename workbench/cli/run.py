@@ -15,6 +15,7 @@ import click
 import numpy as np
 
 from workbench.cli.errors import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_RUN_FAILED, fail
+from workbench.cli.startup import CLOCK_ORIGIN, StartProfile
 from workbench.devices import check_device
 from workbench.progress import SimulationProgress
 
@@ -116,23 +117,35 @@ def execute(
     library: Path | None = None,
     progress: bool = True,
     check: bool = False,
+    profile: StartProfile | None = None,
 ) -> dict[str, Any]:
-    """Run a spec file to a result file; returns the summary. With `check`, stop after building the model
-    and return what would run. Raises _Fail with the exit code."""
+    """Run a spec file to a result file; returns the summary (`startup_s`: s from process start to the
+    first step). With `check`, stop after building the model and return what would run. `profile`
+    collects the start-up phases. Raises _Fail with the exit code."""
+    profile = profile or StartProfile()
+    profile.hold_gc()
+    try:
+        return _execute(spec_path, out, device, rrd, library, progress, check, profile)
+    finally:
+        profile.release_gc()
+
+
+def _execute(spec_path, out, device, rrd, library, progress, check, profile) -> dict[str, Any]:
     if out is None and not check:
         raise _Fail(EXIT_BAD_INPUT, "--out: required (the result file, .h5), unless --check is given")
     if out is not None:
         _check_paths(out, rrd)
-    import warp as wp
-
     from workbench.scene import SpecError, build_resolved, load_spec, resolve_scene
-
-    wp.config.log_level = wp.LOG_WARNING  # keep stdout for the summary (and --json parseable)
 
     try:
         spec = load_spec(spec_path)
     except SpecError as exc:
         raise _Fail(EXIT_BAD_INPUT, str(exc)) from None
+    profile.mark("read and check the spec")
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING  # keep stdout for the summary (and --json parseable)
+    profile.mark("import warp")
     where = "--device" if device else f"{spec_path}: simulation.device"
     device = device or spec.simulation.device
     try:
@@ -146,6 +159,7 @@ def execute(
         raise _Fail(
             EXIT_BAD_INPUT, f"{where}: device {device!r} is not available here (Warp sees: {found})"
         ) from None
+    profile.mark("start warp")
     lib = None
     if library is not None:
         from materials import Library
@@ -153,14 +167,16 @@ def execute(
         lib = Library(user_dir=library)
     try:
         scene = resolve_scene(spec, library=lib)
+        profile.mark("resolve (cards, packings, meshes)")
         model, prov = build_resolved(scene, device=device)
+        profile.mark("build the engine model")
     except SpecError as exc:
         raise _Fail(EXIT_BAD_INPUT, str(SpecError(exc.problems, str(spec_path)))) from None
     except (ValueError, TypeError) as exc:  # the engine refusing the built scene
         raise _Fail(EXIT_BAD_INPUT, f"{spec_path}: the engine refused the scene: {exc}") from None
     if check:
         return _plan(scene, model, prov)
-    return _simulate(scene, model, prov, out, rrd, progress)
+    return _simulate(scene, model, prov, out, rrd, progress, profile)
 
 
 def _plan(scene: Any, model: Any, prov: Any) -> dict[str, Any]:
@@ -202,11 +218,31 @@ def _print_plan(p: dict[str, Any]) -> None:
         click.echo(f"  note: {note}")
 
 
-def _simulate(scene: Any, model: Any, prov: Any, out: Path, rrd: Path | None, show: bool) -> dict[str, Any]:
+class _FirstStep:
+    """Observer (the last one): marks the start-up done at the first output, which the first step follows."""
+
+    def __init__(self, profile: StartProfile):
+        self.profile = profile
+        self.age: float | None = None
+        self.cpu: float | None = None
+
+    def on_output(self, frame: Any) -> None:
+        if self.age is None:
+            self.age = self.profile.mark("first output (t = 0); the first step follows")
+            self.cpu = self.profile.cpu
+            self.profile.release_gc()
+
+
+def _simulate(
+    scene: Any, model: Any, prov: Any, out: Path, rrd: Path | None, show: bool, profile: StartProfile
+) -> dict[str, Any]:
     from workbench.engine import Simulation, SimulationUnstable
     from workbench.results import ResultWriter
 
+    profile.mark("import the engine and result writer")
     sim = Simulation(model)
+    profile.mark("simulation state, neighbour list")
+    first_step = _FirstStep(profile)
     summary = Summary()
     bar = Progress(show)
     start = time.perf_counter()
@@ -218,6 +254,7 @@ def _simulate(scene: Any, model: Any, prov: Any, out: Path, rrd: Path | None, sh
             observers = [writer, summary]
             if rrd is not None:
                 observers.append(stack.enter_context(_recorder(rrd, model, scene)))
+            observers.append(first_step)
             settings = scene.spec.simulation
             # The writers stream every frame to disk; keeping them too would hold all particle states.
             sim.run(
@@ -249,6 +286,8 @@ def _simulate(scene: Any, model: Any, prov: Any, out: Path, rrd: Path | None, sh
         "simulated_time_s": float(sim.time),
         "output_count": summary.outputs,
         "wall_time_s": wall,
+        "startup_s": first_step.age,
+        "startup_cpu_s": first_step.cpu,
         "steps_per_second": sim.step_count / wall if wall > 0 else None,
         "walls": summary.walls(),
         "cards": prov.card_hashes(),
@@ -281,10 +320,7 @@ def _recorder(rrd: Path, model: Any, scene: Any):
         rrd, particle_radius=np.asarray(model.particle_radius), bond_pairs=np.asarray(model.bond_pairs)
     )
     try:
-        positions = np.concatenate(
-            [np.asarray([s.position for s in scene.spec.spheres]).reshape(-1, 3)]
-            + [b.positions for b in scene.bodies]
-        )
+        positions = np.concatenate([scene.spec.spheres.position] + [b.positions for b in scene.bodies])
         for wall in scene.walls:
             if wall.kind == "plane":
                 vertices, faces = _plane_patch(wall.point, wall.normal, positions)
@@ -308,6 +344,11 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"{s['output_count']} outputs, {s['wall_time_s']:.1f} s wall"
         + (f", {s['steps_per_second']:,.0f} steps/s" if s["steps_per_second"] else "")
     )
+    if s.get("startup_s") is not None:
+        click.echo(
+            f"  first step {s['startup_s']:.2f} s after {CLOCK_ORIGIN} "
+            f"({s['startup_cpu_s']:.2f} s of CPU time)"
+        )
     for name, w in s["walls"].items():
         imp = ", ".join(f"{v:.4g}" for v in w["impulse_Ns"])
         click.echo(
@@ -350,6 +391,11 @@ def _print_summary(s: dict[str, Any]) -> None:
     help="Validate the spec and build the scene (cards, files, packing), run nothing.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary (or the error) as JSON on stdout.")
+@click.option(
+    "--profile-start",
+    is_flag=True,
+    help="Print on stderr where the start-up went (s per phase, from process start to the first step).",
+)
 def run(
     spec_path: Path,
     out: Path | None,
@@ -358,6 +404,7 @@ def run(
     library: Path | None,
     check: bool,
     as_json: bool,
+    profile_start: bool = False,
 ) -> None:
     """Run the scene SPEC (TOML or JSON, SI units) and write its HDF5 result to --out.
 
@@ -366,12 +413,17 @@ def run(
     SimulationUnstable); 130 interrupted. Only a finished run leaves files at --out / --rrd.
     The spec format and examples: workbench/examples/scenes/README.md.
     """
+    profile = StartProfile()
     try:
-        summary = execute(spec_path, out, device=device, rrd=rrd, library=library, progress=True, check=check)
+        summary = execute(
+            spec_path, out, device, rrd, library, progress=True, check=check, profile=profile
+        )
     except _Fail as exc:
         if as_json:
             click.echo(json.dumps({"ok": False, "exit_status": exc.code, "error": str(exc)}))
         fail(exc.code, str(exc))
+    if profile_start:
+        click.echo("\n".join(profile.lines()), err=True)
     if as_json:
         click.echo(json.dumps({"ok": True, **summary}, indent=2))
     elif check:

@@ -323,8 +323,9 @@ class SceneBuilder:
         pairs = np.concatenate(self._bonds.pairs) if self._bonds.pairs else np.zeros((0, 2), np.int64)
         params = np.concatenate(self._bonds.params) if self._bonds.params else np.zeros((0, 5))
         if len(pairs):
-            key = np.sort(pairs, axis=1)
-            if len(np.unique(key, axis=0)) != len(key):
+            # one integer per unordered pair (ids are in [0, n)): a 1-D unique, far quicker than axis=0
+            key = pairs.min(axis=1) * self._n + pairs.max(axis=1)
+            if len(np.unique(key)) != len(key):
                 raise ValueError("bonds pairs must not repeat a pair of spheres")
         return Model(
             device=device,

@@ -174,7 +174,10 @@ class Model:
         packed = kb.bond_params(
             *(params[:, k] for k in range(5)), r[pairs[:, 0]], r[pairs[:, 1]], self.time_step
         )
-        table, row = np.unique(packed, axis=0, return_inverse=True)  # bonds share identical constants
+        if np.all(packed == packed[0]):  # one set of constants for all bonds (np.unique's answer, quicker)
+            table, row = packed[:1], np.zeros(len(packed), np.int64)
+        else:
+            table, row = np.unique(packed, axis=0, return_inverse=True)  # bonds share identical constants
         triples = np.concatenate([pairs, row.reshape(-1, 1)], axis=1)
         self.d_bond_pairs = wp.array(np.ascontiguousarray(triples, dtype=np.int32), dtype=wp.vec3i, device=d)
         self.d_bond_params = wp.array(np.ascontiguousarray(table), dtype=kb.BondParams, device=d)

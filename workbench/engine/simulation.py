@@ -566,11 +566,12 @@ class Simulation:
         e_tab = m.pair_tables["e_star"]
         energy = 0.0
         if self.n > 1:
-            from scipy.spatial import cKDTree
-
-            pairs = cKDTree(x).query_pairs(2.0 * self.radius_max, output_type="ndarray")
-            if len(pairs):
-                i, j = pairs[:, 0], pairs[:, 1]
+            # every touching pair is in the current Verlet list (half list, j > i, within r_i + r_j + skin)
+            count = self.nbr_count.numpy()
+            slots = self.nbr_index.numpy().reshape(self.n, self.capacity)
+            listed = np.arange(self.capacity)[None, :] < count[:, None]
+            i, j = np.nonzero(listed)[0], slots[listed]
+            if len(i):
                 d = r[i] + r[j] - np.linalg.norm(x[i] - x[j], axis=1)
                 ok = d > 0
                 i, j, d = i[ok], j[ok], d[ok]

@@ -109,43 +109,32 @@ def _add_interactions(b: Any, scene: ResolvedScene, ids: dict[str, int]) -> None
                 )
 
 
-def _add_spheres(b: Any, spec: SceneSpec, ids: dict[str, int]) -> list[int]:
-    """Loose spheres in spec order, in runs of one material, so global id k is spheres[k]."""
+def _add_spheres(b: Any, spec: SceneSpec, ids: dict[str, int]) -> np.ndarray:
+    """Loose spheres in spec order, one `add_spheres` per run of one material, so global id k is
+    spheres[k]. Returns the global ids (n,)."""
     spheres = spec.spheres
-    global_ids: list[int] = []
-    start = 0
-    while start < len(spheres):
-        stop = start
-        while stop < len(spheres) and spheres[stop].material == spheres[start].material:
-            stop += 1
-        run = spheres[start:stop]
+    n = len(spheres)
+    cuts = (np.flatnonzero(np.diff(spheres.material_index)) + 1).tolist()
+    global_ids = np.zeros(n, np.int64)
+    for start, stop in zip([0, *cuts], [*cuts, n], strict=True):
+        if start == stop:
+            continue
         idx = b.add_spheres(
-            np.array([s.position for s in run], float),
-            np.array([s.radius for s in run], float),
-            material=ids[run[0].material],
-            velocity=np.array([s.velocity for s in run], float),
-            angular_velocity=np.array([s.angular_velocity for s in run], float),
-            kinematic=np.array([s.kinematic for s in run], bool),
-            force=np.array([s.force for s in run], float),
+            spheres.position[start:stop],
+            spheres.radius[start:stop],
+            material=ids[spheres.material(start)],
+            velocity=spheres.velocity[start:stop],
+            angular_velocity=spheres.angular_velocity[start:stop],
+            kinematic=spheres.kinematic[start:stop],
+            force=spheres.force[start:stop],
         )
-        global_ids.extend(range(idx.start, idx.stop) if isinstance(idx, slice) else list(np.asarray(idx)))
-        start = stop
+        global_ids[start:stop] = np.arange(idx.start, idx.stop) if isinstance(idx, slice) else np.asarray(idx)
     return global_ids
 
 
-def _add_sphere_bonds(b: Any, spec: SceneSpec, sphere_ids: list[int]) -> None:
-    if not spec.bonds:
-        return
-    pairs = np.array(
-        [[sphere_ids[i], sphere_ids[j]] for i, j in (bond.spheres for bond in spec.bonds)], np.int64
-    )
-    b.add_bonds(
-        pairs,
-        **{
-            k: np.array([getattr(bond, k) for bond in spec.bonds], float)
-            for k in ("normal_stiffness", "shear_stiffness", "normal_strength", "shear_strength", "radius")
-        },
-    )
+def _add_sphere_bonds(b: Any, spec: SceneSpec, sphere_ids: np.ndarray) -> None:
+    if len(spec.bonds):
+        b.add_bonds(sphere_ids[spec.bonds.pairs], **spec.bonds.parameters())
 
 
 def build_resolved(scene: ResolvedScene, device: str = "cpu", options: Any = None):
@@ -159,7 +148,7 @@ def build_resolved(scene: ResolvedScene, device: str = "cpu", options: Any = Non
     sphere_ids = _add_spheres(b, spec, ids)
     _add_sphere_bonds(b, spec, sphere_ids)
     groups: dict[str, Any] = {
-        "spheres": [min(sphere_ids), max(sphere_ids) + 1] if sphere_ids else [0, 0],
+        "spheres": [int(sphere_ids.min()), int(sphere_ids.max()) + 1] if len(sphere_ids) else [0, 0],
         "bodies": {},
     }
     for body in scene.bodies:

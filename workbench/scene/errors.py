@@ -122,6 +122,9 @@ def explain(root: type[BaseModel], exc: ValidationError) -> list[str]:
     for err in exc.errors(include_url=False):
         loc = tuple(err["loc"])
         kind = err["type"]
+        if kind == "scene_block":  # spheres / bonds (workbench.scene.arrays): full paths already
+            lines.extend(err["ctx"]["problems"].split("\n"))
+            continue
         if kind == "extra_forbidden":
             parent, clean_parent = model_at(root, loc[:-1])
             path = format_loc(clean_parent + (loc[-1],))

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
+from pydantic_core import from_json
 
 from workbench.scene.errors import SpecError, explain
 from workbench.scene.spec import SceneSpec
@@ -22,6 +23,15 @@ def parse_spec(data: Any, base_dir: str | Path | None = None, source: str | None
         return SceneSpec.model_validate(data, context={"base_dir": str(base_dir) if base_dir else None})
     except ValidationError as exc:
         raise SpecError(explain(SceneSpec, exc), source) from None
+
+
+def _json_loads(text: str) -> Any:
+    """Decode JSON with pydantic-core's parser (a few times quicker than `json` on specs with thousands of
+    entries, floats read identically); anything it refuses goes through `json`, whose errors we report."""
+    try:
+        return from_json(text)
+    except ValueError:
+        return json.loads(text)
 
 
 def load_spec(path: str | Path) -> SceneSpec:
@@ -44,7 +54,7 @@ def load_spec(path: str | Path) -> SceneSpec:
             [f"not UTF-8 text (byte {exc.start}); is this really a scene spec?"], source
         ) from None
     try:
-        data = tomllib.loads(text) if suffix == ".toml" else json.loads(text)
+        data = tomllib.loads(text) if suffix == ".toml" else _json_loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError([f"malformed TOML: {exc}"], source) from None
     except json.JSONDecodeError as exc:

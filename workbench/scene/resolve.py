@@ -446,9 +446,10 @@ def resolve_scene(spec: SceneSpec, library: Any = None) -> ResolvedScene:
             problems.extend(exc.problems)
     if problems:
         raise SpecError(problems)
+    counts = np.bincount(spec.spheres.material_index, minlength=len(spec.spheres.material_names))
     notes = [
-        f"spheres[{i}]: material {s.material!r} has a bulk density, used as the sphere's density"
-        for i, s in enumerate(spec.spheres)
-        if mats[s.material].density_kind == "bulk"
+        f"spheres: material {name!r} has a bulk density, used as the density of its {count} sphere(s)"
+        for name, count in zip(spec.spheres.material_names, counts.tolist(), strict=True)
+        if mats[name].density_kind == "bulk"
     ]
     return ResolvedScene(spec, mats, interactions, bodies, walls, notes)

@@ -12,17 +12,29 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
     Field,
+    PlainSerializer,
+    PlainValidator,
     ValidationInfo,
     field_validator,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 from workbench.devices import check_device
+from workbench.scene.arrays import (
+    MAX_LISTED,
+    BlockError,
+    BondArrays,
+    SphereArrays,
+    parse_bonds,
+    parse_spheres,
+)
 from workbench.scene.quantities import direction, quantity, vector
 
 LENGTH_UNITS = ("mm", "cm", "m", "in")
@@ -193,6 +205,76 @@ class BondSpec(_Model):
         if value[0] == value[1]:
             raise ValueError(f"must name two different spheres, got {list(value)}")
         return value
+
+
+_VEC = tuple[float, float, float]
+
+
+class SphereColumnsSpec(_Model):
+    """Loose spheres as columns (`workbench.scene.arrays`): each column one value per sphere, or one value for
+    all; inline, or read from `file`. Checked with numpy; problems name the column and the index
+    (`spheres.radius[17]`)."""
+
+    file: str | None = Field(
+        None,
+        description="An .npz or .h5 file holding the columns as arrays named like them, at its top level or "
+        "in a group 'spheres' (.npz: keys 'spheres/NAME'); relative to the spec's folder [-]",
+    )
+    sha256: str | None = Field(None, description="Expected SHA-256 (hex) of `file`; checked when given [-]")
+    material: str | list[str] = Field(description="Material name for all spheres, or one per sphere [-]")
+    radius: float | list[float] = Field(description="Radius, one for all or one per sphere (n,) [m]")
+    position: list[_VEC] = Field(description="Centre positions (n, 3) [m]")
+    velocity: _VEC | list[_VEC] = Field((0.0, 0.0, 0.0), description="Initial velocity (3,) or (n, 3) [m/s]")
+    angular_velocity: _VEC | list[_VEC] = Field(
+        (0.0, 0.0, 0.0), description="Initial angular velocity (3,) or (n, 3) [rad/s]"
+    )
+    kinematic: bool | list[bool] = Field(False, description="Keep the given velocities, (n,) or one [-]")
+    force: _VEC | list[_VEC] = Field(
+        (0.0, 0.0, 0.0), description="Constant external force (3,) or (n, 3) [N]"
+    )
+
+
+class BondColumnsSpec(_Model):
+    """Bonds between loose spheres as columns: `pairs` and per-bond (or one for all) parameters; inline, or
+    read from `file` (arrays at its top level or in a group 'bonds')."""
+
+    file: str | None = Field(
+        None,
+        description="An .npz or .h5 file holding the columns as arrays named like them, at its top level or "
+        "in a group 'bonds' (.npz: keys 'bonds/NAME'); relative to the spec's folder [-]",
+    )
+    sha256: str | None = Field(None, description="Expected SHA-256 (hex) of `file`; checked when given [-]")
+    pairs: list[tuple[int, int]] = Field(description="Indices into `spheres` (0-based), (m, 2) [-]")
+    normal_stiffness: float | list[float] = Field(description="Normal stiffness per unit area [N/m^3]")
+    shear_stiffness: float | list[float] = Field(description="Shear stiffness per unit area [N/m^3]")
+    normal_strength: float | list[float] = Field(description="Critical normal stress [Pa]")
+    shear_strength: float | list[float] = Field(description="Critical shear stress [Pa]")
+    radius: float | list[float] = Field(description="Bond radius [m]")
+
+
+def _block(parse):
+    """A field validator running `parse` (the numpy checks of workbench.scene.arrays) on the raw value."""
+
+    def validate(value: Any, info: ValidationInfo) -> Any:
+        try:
+            return parse(value, (info.context or {}).get("base_dir"))
+        except BlockError as exc:
+            problems = {"problems": "\n".join(exc.problems)}
+            raise PydanticCustomError("scene_block", "{problems}", problems) from None
+
+    return validate
+
+
+Spheres = Annotated[
+    SphereArrays,
+    PlainValidator(_block(parse_spheres), json_schema_input_type=list[SphereSpec] | SphereColumnsSpec),
+    PlainSerializer(lambda v: v.to_json(), return_type=dict | list, when_used="json"),
+]
+Bonds = Annotated[
+    BondArrays,
+    PlainValidator(_block(parse_bonds), json_schema_input_type=list[BondSpec] | BondColumnsSpec),
+    PlainSerializer(lambda v: v.to_json(), return_type=dict | list, when_used="json"),
+]
 
 
 # ------------------------------------------------------------------------------------------ pose, motion
@@ -429,8 +511,14 @@ class SceneSpec(_Model):
     simulation: SimulationSpec
     materials: dict[str, MaterialSpec] = Field(description="Materials by name")
     interactions: list[InteractionSpec] = Field(default_factory=list, description="Pairwise contact values")
-    spheres: list[SphereSpec] = Field(default_factory=list, description="Loose spheres")
-    bonds: list[BondSpec] = Field(default_factory=list, description="Bonds between loose spheres")
+    spheres: Spheres = Field(
+        default_factory=SphereArrays.empty,
+        description="Loose spheres: a list of entries, or columns (inline or from an .npz / .h5 file)",
+    )
+    bonds: Bonds = Field(
+        default_factory=BondArrays.empty,
+        description="Bonds between loose spheres: a list of entries, or columns (inline or from a file)",
+    )
     bodies: list[BodySpec] = Field(default_factory=list, description="Bonded-particle assemblies")
     walls: list[Wall] = Field(default_factory=list, description="Rigid walls")
 
@@ -455,9 +543,9 @@ class SceneSpec(_Model):
 
         Particles may touch particles of any material (a material touches itself when it has more than
         one particle or belongs to a body); particles touch every wall; walls never touch walls."""
-        users: dict[str, list[str]] = {}
-        for i, s in enumerate(self.spheres):
-            users.setdefault(s.material, []).append(f"spheres[{i}]")
+        users: dict[str, list[str]] = {
+            name: [f"spheres[{i}]" for i in first] for name, first in self.spheres.users().items()
+        }
         for i, b in enumerate(self.bodies):
             users.setdefault(b.material, []).append(f"bodies[{i}]")
         pairs: dict[tuple[str, str], str] = {}
@@ -485,25 +573,37 @@ def reference_problems(spec: SceneSpec) -> list[str]:
     allowed = ", ".join(repr(k) for k in known)
     out: list[str] = []
 
-    if not spec.spheres and not spec.bodies:
+    spheres, bonds = spec.spheres, spec.bonds
+    if not len(spheres) and not spec.bodies:
         out.append("spheres: the scene has no particles; add at least one [[spheres]] or [[bodies]] entry")
 
     def material(path: str, name: str) -> None:
         if name not in known:
             out.append(f"{path}.material: unknown material {name!r}; defined: {allowed}")
 
-    for i, s in enumerate(spec.spheres):
-        material(f"spheres[{i}]", s.material)
+    for k, name in enumerate(spheres.material_names):
+        if name in known:
+            continue
+        users = np.flatnonzero(spheres.material_index == k)
+        if spheres.form == "columns" and len(users) == len(spheres):
+            out.append(f"spheres.material: unknown material {name!r}; defined: {allowed}")
+            continue
+        for i in users[:MAX_LISTED].tolist():
+            out.append(f"{spheres.path('material', i)}: unknown material {name!r}; defined: {allowed}")
+        if len(users) > MAX_LISTED:
+            out.append(f"spheres: {len(users) - MAX_LISTED} more spheres of unknown material {name!r}")
     for i, b in enumerate(spec.bodies):
         material(f"bodies[{i}]", b.material)
     for i, w in enumerate(spec.walls):
         material(f"walls[{i}]", w.material)
-    n = len(spec.spheres)
-    for i, bond in enumerate(spec.bonds):
-        for j, idx in enumerate(bond.spheres):
-            if not 0 <= idx < n:
-                allowed_idx = f"0..{n - 1}" if n else "none (no spheres are defined)"
-                out.append(f"bonds[{i}].spheres[{j}]: sphere index {idx} out of range, allowed {allowed_idx}")
+    n = len(spheres)
+    bad = np.argwhere((bonds.pairs < 0) | (bonds.pairs >= n))
+    allowed_idx = f"0..{n - 1}" if n else "none (no spheres are defined)"
+    for i, j in bad[:MAX_LISTED].tolist():
+        index = int(bonds.pairs[i, j])
+        out.append(f"{bonds.pair_path(i, j)}: sphere index {index} out of range, allowed {allowed_idx}")
+    if len(bad) > MAX_LISTED:
+        out.append(f"bonds: {len(bad) - MAX_LISTED} more sphere indices out of range")
     for what, items in (("walls", spec.walls), ("bodies", spec.bodies)):
         seen: dict[str, int] = {}
         for i, item in enumerate(items):
