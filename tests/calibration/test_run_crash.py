@@ -18,8 +18,9 @@ from materials import load_card
 from workbench.cli.main import main
 
 # A tiny plan: coarse particles (R = 3 mm, about 200 spheres) and a short run after the impact, so
-# each simulation takes a fraction of a second. 2 factors: 4 Plackett-Burman runs + 1 centre, a
-# 3-point path, a faced central composite of 8 runs, 1 verification run: 17 simulations.
+# each simulation takes a fraction of a second. 2 factors: a bracket of 2 corners (all low, all high:
+# within the 50 % tolerance they bracket the target), 4 Plackett-Burman runs + 1 centre, a 3-point
+# path, a faced central composite of 8 runs, 1 verification run: 19 simulations.
 TINY_PLAN = """
 name = "tiny"
 base_card = "sunflower-pot-50@1.0.0"
@@ -51,7 +52,7 @@ runs = 1
 enabled = false
 """
 
-CHECKPOINT_POINTS = {"screening": 5, "path": 3, "rsm": 8, "verify": 1}
+CHECKPOINT_POINTS = {"bracket": 2, "screening": 5, "path": 3, "rsm": 8, "verify": 1}
 
 
 def _cli(args: list[str]) -> list[str]:

@@ -72,7 +72,11 @@ def test_closed_form_calibration_finds_the_factors_and_hits_the_target(reference
     ver = summary["verification"]
     assert ver["passed"] and not ver["refined"]
     assert all(abs(e) <= 1.0 for e in ver["relative_error_pct"])
-    assert summary["simulations"] == 9 + 6 + 17 + 3
+    # the bracket's all-low and all-high corners (6.5 and 17.5 N) already bracket the target: 2 runs
+    bracket = summary["stages"]["bracket"]
+    assert bracket["bracketed"] and bracket["simulations"] == 2
+    assert bracket["response_range_N"][0] < 11.78 < bracket["response_range_N"][1]
+    assert summary["simulations"] == 2 + 9 + 6 + 17 + 3
     # second-order coefficients in the rsm box's coded units: the box is one path step (0.4
     # screening-coded units) each side of its centre, so a term c u_a u_b becomes c 0.4^2 v_a v_b
     coef = summary["stages"]["rsm"]["model"]["coefficients"]
@@ -92,7 +96,8 @@ def test_written_card_carries_values_and_evidence(reference):
     ev = card.calibration
     assert ev.target == 11.78 and ev.measurement_model == "tekscan"
     assert [f.path for f in ev.factors] == [p for p, _, _ in runfns.FACTORS.values()]
-    assert len(ev.responses) == 9 + 6 + 17
+    assert len(ev.responses) == 2 + 9 + 6 + 17
+    assert [r["stage"] for r in ev.responses[:3]] == ["bracket", "bracket", "screening"]
     assert len(ev.verification_runs) == 3
     # every recorded response is the closed form evaluated at the recorded factor values
     for row in ev.responses:
@@ -157,7 +162,7 @@ def test_verification_miss_is_refined_by_secant_with_real_runs(tmp_path):
     final = refine["iterations"][-1]
     assert abs(final["relative_error_pct"]) <= 0.2
     # each secant iterate ran the 3 verification packings; the refined verification reuses the best
-    assert summary["simulations"] == 9 + 6 + 17 + 3 + 3 * (len(refine["iterations"]) - 1)
+    assert summary["simulations"] == 2 + 9 + 6 + 17 + 3 + 3 * (len(refine["iterations"]) - 1)
     assert ver["mean_N"] == pytest.approx(final["response_N"], rel=1e-12)
     card = lib.resolve("sunflower-pot-50@1.1.0")
     assert card.get("bond.radius") == pytest.approx(final["X9"], rel=1e-12)
@@ -171,11 +176,12 @@ def test_verification_miss_without_refinement_writes_no_card(tmp_path):
     assert summary["verification"]["passed"] is False
     assert summary["card"] is None
     assert "missed the target" in summary["message"] and "no card" in summary["message"]
-    assert lib.versions("sunflower-pot-50") == ["1.0.0"]
+    assert lib.versions("sunflower-pot-50") == ["1.0.0", "2.0.0"]  # the built-in ones only
 
 
 def test_failed_simulation_names_the_point_and_keeps_the_rest(tmp_path):
-    plan = parse_plan(plan_dict())
+    # (no bracket: its all-high corner would fail first; this is about the screening's checkpoint)
+    plan = parse_plan(plan_dict(stages={**plan_dict()["stages"], "bracket": {"enabled": False}}))
     with pytest.raises(PointFailed, match="unstable") as info:
         run_calibration(plan, tmp_path / "out", library=Library(tmp_path / "lib"), workers=1,
                         progress=False, simulate=runfns.failing, report=False)
@@ -207,12 +213,34 @@ def test_steepest_ascent_path_follows_the_screening_coefficients(tmp_path):
     assert summary["verification"]["passed"]
 
 
-def test_target_out_of_reach_is_reported_not_hidden(tmp_path):
-    # F ranges over about 6.4 to 17.4 N in the factor box: 30 N cannot be reached
+def test_target_out_of_reach_stops_at_the_bracket_in_four_runs(tmp_path):
+    # F = 12 + 1.5 u2 + 1.0 u4 + 3.0 u9 + 0.3 u2 u4 - 0.4 u9^2 (+ 0.02 N noise): all high 17.4 N, all low
+    # 6.4, groups A = (X1, X2, X3) high / B = (X4, X9) low 8.8, A low / B high 13.8 N. So 30 N lies 72 %
+    # above the highest corner; effects A = (17.4 + 8.8 - 13.8 - 6.4) / 2 = 3.0 N, B = 8.0 N: widen B
     summary, lib = _run(tmp_path, target={"value_N": 30.0})
+    assert summary["stopped_after"] == "bracket" and summary["card"] is None
+    assert summary["simulations"] == 4 and "screening" not in summary["stages"]
+    bracket = summary["stages"]["bracket"]
+    assert not bracket["bracketed"] and bracket["groups"] == {"A": ["X1", "X2", "X3"], "B": ["X4", "X9"]}
+    high = bracket["response_range_N"][1]
+    assert high == pytest.approx(17.4, abs=0.05)
+    effects = bracket["group_effects_N"]
+    assert effects["A"] == pytest.approx(3.0, abs=0.05) and effects["B"] == pytest.approx(8.0, abs=0.05)
+    message = summary["message"]
+    gap = 100 * (30 - high) / 30
+    assert f"the highest corner response ({high:.3f} N, tekscan) is {gap:.1f} % below" in message
+    assert "Widen the ranges upwards first for group B (X4, X9)" in message
+    assert lib.versions("sunflower-pot-50") == ["1.0.0", "2.0.0"]  # the built-in ones only
+
+
+def test_target_out_of_reach_is_reported_not_hidden(tmp_path):
+    # Without the bracket the design runs and the miss is found at the verification: F ranges over about
+    # 6.4 to 17.4 N in the factor box, 30 N cannot be reached
+    summary, lib = _run(tmp_path, target={"value_N": 30.0},
+                        stages={**plan_dict()["stages"], "bracket": {"enabled": False}})
     assert summary["verification"]["passed"] is False and summary["card"] is None
     refine = summary["stages"]["refine"]
     assert refine["factor"] == "X9" and len(refine["iterations"]) == 1  # X9 already at its high end
     assert "end of its range" in refine["note"]
     assert "outside what the plan's factor ranges give" in summary["message"]
-    assert lib.versions("sunflower-pot-50") == ["1.0.0"]
+    assert lib.versions("sunflower-pot-50") == ["1.0.0", "2.0.0"]  # the built-in ones only

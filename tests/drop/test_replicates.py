@@ -52,13 +52,15 @@ def test_cli_prints_json_and_a_table(tmp_path):
     assert (summary["measurement_model"], summary["target_measurement_model"]) == ("sampled", "tekscan")
     errors = summary["relative_error_by_model_pct"]
     assert summary["relative_error_pct"] == errors["sampled"]
-    assert errors["sampled"] == pytest.approx(100 * (summary["peak_force_N"]["sampled"] / 11.78 - 1), rel=1e-12)
+    sampled = summary["peak_force_N"]["sampled"]
+    assert errors["sampled"] == pytest.approx(100 * (sampled / 11.78 - 1), rel=1e-12)
     assert set(errors) == set(summary["peak_force_N"])
     result = CliRunner().invoke(drop, [*args, "--rrd", str(tmp_path / "d.rrd")])
     assert result.exit_code == 0, result.output
     assert "peak force, instantaneous (N)" in result.stdout
     headline = " ".join(result.stdout.split())
-    assert "(sampled, the model the card's calibration matched) against the measured 11.78 N (tekscan)" in headline
+    matched = "(sampled, the model the card's calibration matched) against the measured 11.78 N (tekscan)"
+    assert matched in headline
     assert "rerun " in result.stdout and (tmp_path / "d.rrd").exists()
 
 

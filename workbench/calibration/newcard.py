@@ -22,8 +22,8 @@ def evidence(ctx: Context, summary: dict) -> dict:
     plan = ctx.plan
     stages = summary["stages"]
     responses = []
-    for stage in ("screening", "path", "rsm"):
-        for row in stages[stage]["runs"]:
+    for stage in ("bracket", "screening", "path", "rsm"):
+        for row in stages.get(stage, {}).get("runs", []):
             responses.append({"stage": stage, **row})
     for row in stages.get("refine", {}).get("iterations", [])[1:]:
         responses.append({"stage": "refine", **row})

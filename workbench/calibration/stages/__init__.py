@@ -15,6 +15,7 @@ from workbench.calibration.stages.base import (
     StageConfig,
     StageResult,
 )
+from workbench.calibration.stages.bracket import Bracket
 from workbench.calibration.stages.optimise import Optimise
 from workbench.calibration.stages.path import TargetPath
 from workbench.calibration.stages.refine import Refine
@@ -26,5 +27,5 @@ __all__ = ["STAGES", "Context", "Handovers", "Stage", "StageConfig", "StageResul
 
 #: every stage, by name, in the order a calibration runs them
 STAGES: dict[str, type[Stage]] = {
-    cls.name: cls for cls in (Screening, TargetPath, ResponseSurface, Optimise, Verify, Refine)
+    cls.name: cls for cls in (Bracket, Screening, TargetPath, ResponseSurface, Optimise, Verify, Refine)
 }
