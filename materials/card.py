@@ -125,6 +125,11 @@ class ParticleModel(BaseModel):
                 f"@contact_radius: {self.contact_radius:g} m is below particle_radius "
                 f"{self.particle_radius:g} m; allowed contact_radius >= particle_radius"
             )
+        if self.assembly == "gapped" and not self.contact_radius > self.particle_radius:
+            raise ValueError(
+                f"@contact_radius: a gapped assembly needs contact_radius above particle_radius "
+                f"({self.particle_radius:g} m), got {self.contact_radius:g} m"
+            )
         return self
 
 

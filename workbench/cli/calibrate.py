@@ -10,8 +10,12 @@ that stage (the earlier ones are taken from their checkpoints, or run). The repo
 (``DIR/index.html``), CSV tables and ``DIR/summary.json`` are written into DIR; ``--json`` prints the
 summary, with each verification run's relative error against the target in percent.
 
+``--example`` writes its new card version into ``DIR/library`` unless ``--library`` is given, so
+trying an example never changes which card ``workbench drop`` uses.
+
 Exit status: 0 when the calibration is verified (or stopped early as asked), 2 when the
-verification missed the target (no card is written), 1 for bad input or a failed simulation.
+verification missed the target or the bracket found it out of reach (no card is written), 1 for bad
+input or a failed simulation.
 """
 
 from __future__ import annotations
@@ -93,6 +97,8 @@ def calibrate(plan, example, out_dir, stage, workers, scheduler, library, device
     except PlanError as exc:
         raise click.ClickException(str(exc)) from None
     out = out_dir or Path(f"calibration-{the_plan.name}")
+    if example and library is None:  # trying an example never changes the cards other commands resolve
+        library = out / "library"
     try:
         summary = run_calibration(the_plan, out, library=Library(library), workers=workers,
                                   scheduler=scheduler, device=device, stage=stage, progress=not quiet,
@@ -109,4 +115,6 @@ def calibrate(plan, example, out_dir, stage, workers, scheduler, library, device
         _print_table(summary)
     ver = summary.get("verification")
     if summary["complete"] and ver is not None and not ver["passed"]:
+        sys.exit(2)
+    if not summary["complete"] and summary.get("message"):  # a stage stopped it (target out of reach)
         sys.exit(2)
