@@ -180,5 +180,5 @@ def test_schema_lists_the_assemblies():
 def test_gapped_card_needs_a_contact_radius_above_the_particle_radius():
     data = Library().resolve("sunflower-pot-50@2.0.0").to_dict(with_hash=False)
     data["particle_model"]["contact_radius"] = data["particle_model"]["particle_radius"]
-    with pytest.raises(CardError, match="particle_model.contact_radius.*gapped assembly needs contact_radius"):
+    with pytest.raises(CardError, match="particle_model.contact_radius.*gapped assembly needs contact"):
         MaterialCard.from_dict(data)
