@@ -36,9 +36,11 @@ def test_mesh_file_in_mm_with_a_pose_equals_the_sample_part(tmp_path, small_stud
     sample, file = rows
     assert file["triangle_count"] == sample["triangle_count"] == 12
     # straight down onto a level plate: only round-off differs (STL stores float32 millimetres, the
-    # translation changes the coordinates' round-off): measured 1e-6 relative, asserted 1e-4
-    assert file["peak_force_N"] == pytest.approx(sample["peak_force_N"], rel=1e-4)
-    assert file["impulse_Ns"] == pytest.approx(sample["impulse_Ns"], rel=1e-4)
+    # translation changes the coordinates' round-off). The card's gapped pot amplifies it more than the
+    # touching lattice did (1e-6): its gaps close at round-off-dependent steps; measured 1.0e-4 relative
+    # on the impulse, asserted 1e-3 (a different part or condition moves these by percents)
+    assert file["peak_force_N"] == pytest.approx(sample["peak_force_N"], rel=1e-3)
+    assert file["impulse_Ns"] == pytest.approx(sample["impulse_Ns"], rel=1e-3)
 
 
 def test_moving_jaws_keep_the_force_balance_and_move_the_normals(study_of):
