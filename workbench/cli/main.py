@@ -6,11 +6,18 @@ it is invoked, so `workbench materials list` does not pay for importing Warp.
 
 from __future__ import annotations
 
+import atexit
+import gc
 import importlib
 
 import click
 
 from workbench import __version__
+
+# At interpreter exit, after every other exit handler (this one is registered first, so it runs last):
+# move the live objects out of the collector's reach. Python's final collection would otherwise walk
+# Warp's large object graph for a few tenths of a second only to free memory the OS takes back anyway.
+atexit.register(gc.freeze)
 
 #: command name -> (module, attribute of a click command or group, one-line help for the listing)
 COMMANDS: dict[str, tuple[str, str, str]] = {
