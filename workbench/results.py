@@ -1,7 +1,7 @@
 """HDF5 result files: `ResultWriter` (an engine observer that streams a run to disk atomically) and
 `read_results` (which validates the schema and refuses damaged files with `ResultsError`).
 
-Layout, schema version 1 (SI units; n_out outputs, n particles, m bonds, w walls):
+Layout, schema version 2 (SI units; n_out outputs, n particles, m bonds, w walls):
 
     /time                          [n_out]        s
     /step                          [n_out]        step index of each output
@@ -21,10 +21,28 @@ Layout, schema version 1 (SI units; n_out outputs, n particles, m bonds, w walls
     /bonds/pairs                   [m, 2]         global particle indices
     /bonds/intact                  [n_out, m]     bool
 
+Storage. Every dataset but scalars goes through h5py's shuffle filter and gzip (level GZIP_LEVEL), with
+a Fletcher-32 checksum on the time series, all lossless: time, steps, wall series, radii, masses and
+bond states read back bit for bit. The particle series are chunked CHUNK_ROWS outputs x up to
+CHUNK_PARTICLES particles (x 3), which suits reading one output or one particle's history, and are
+stored one of two ways (root attribute `particle_storage`):
+
+- "full": the frames' own values (float64 from the engine), unrounded.
+- "compact": float32, each float64 value rounded to the nearest multiple of COMPACT_QUANTUM: position
+  2^-18 m = 3.8 um (R/260 at R = 1 mm), velocity 2^-7 m/s = 7.8 mm/s, angular velocity 4 rad/s
+  (4 mm/s of surface speed at R = 1 mm); the error is at most half a step. The file comes out about
+  6x smaller than "full" (what is left is mostly the particles' vibration, which does not compress).
+  Values that arrive as float32 are stored as they are.
+
+Each particle series states its precision in attributes: `quantum` (the rounding step, SI; 0 when not
+rounded), `max_error` (the largest |stored - computed| over the file, SI) and `precision` (the same in
+words). Schema version 1 (no compression, no precision attributes) reads the same way.
+
 Root attributes: schema_version, spec (JSON), cards (JSON), package_version, time_step (s), created
-(UTC ISO 8601), complete, output_count, final_time (s), step_count, time_step_source and time_step_bounds
-(JSON, s) when the model reports them, plus the writer's `extra_attrs`. Study data (sensor frames,
-summaries) goes into further top-level groups through `ResultWriter.add_group`.
+(UTC ISO 8601), complete, output_count, particle_storage, final_time (s), step_count,
+time_step_source and time_step_bounds (JSON, s) when the model reports them, plus the writer's
+`extra_attrs`. Study data (sensor frames, summaries) goes into further top-level groups through
+`ResultWriter.add_group`.
 """
 
 from __future__ import annotations
@@ -42,7 +60,17 @@ import numpy as np
 
 from workbench import __version__
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: the particle series: compact storage rounds float64 values to these steps (SI) and stores float32
+COMPACT_QUANTUM = {"position": 2.0**-18, "velocity": 2.0**-7, "angular_velocity": 4.0}
+PARTICLE_SERIES = ("position", "velocity", "angular_velocity")
+#: gzip level of every compressed dataset (4: within 5 % of level 9's size at a third of its time)
+GZIP_LEVEL = 4
+#: chunks of the particle series: up to CHUNK_ROWS outputs of up to CHUNK_PARTICLES particles
+CHUNK_ROWS = 32
+CHUNK_PARTICLES = 1024
+#: rows held in memory per time series before they go to disk as whole chunks, bytes at most
+_BUFFER_BYTES = 16 * 2**20
 RESERVED_GROUPS = ("time", "step", "particles", "walls", "bonds")
 _JSON_ATTRS = "_json_attrs"
 _UNITS = {
@@ -106,6 +134,46 @@ def _get_attrs(node: h5py.HLObject) -> dict[str, Any]:
     return out
 
 
+def _compression(data: np.ndarray) -> dict[str, Any]:
+    """h5py options for a static dataset: gzip with shuffle, except scalars, empty and string data."""
+    if data.ndim == 0 or data.size == 0 or data.dtype.kind in "OSU":
+        return {}
+    return {"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": True}
+
+
+class _Series:
+    """One dataset that grows along its first axis, written in whole chunks: rows wait in memory until
+    a chunk's worth has come (or `flush`), so each chunk is compressed once."""
+
+    def __init__(self, ds: h5py.Dataset, block_rows: int):
+        self.ds = ds
+        self.block = max(1, block_rows)
+        self.rows: list[np.ndarray] = []
+
+    def append(self, value: np.ndarray) -> None:
+        self.rows.append(value)
+        if len(self.rows) >= self.block:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.rows:
+            return
+        start = self.ds.shape[0]
+        self.ds.resize(start + len(self.rows), axis=0)
+        self.ds[start:] = np.stack(self.rows)
+        self.rows.clear()
+
+
+def _precision_text(key: str, dtype: np.dtype, quantum: float, max_error: float) -> str:
+    unit = _UNITS[key]
+    if quantum > 0.0:
+        return (
+            f"float32, rounded to multiples of {quantum:.4g} {unit}; "
+            f"largest error in this file {max_error:.3g} {unit}"
+        )
+    return f"{np.dtype(dtype).name}, as computed (not rounded)"
+
+
 class ResultWriter:
     """Engine observer that writes the result file of one run.
 
@@ -116,8 +184,11 @@ class ResultWriter:
     `bond_pairs`, `wall_names`). spec_json / cards_json: the resolved spec and material cards (JSON text
     or JSON-able objects). extra_attrs: more root attributes. time_step: s, taken from the simulation at
     `on_start` when not given. triangle_impulse: also store per-triangle impulses of mesh walls.
+    compact: store the particle series float32 rounded to COMPACT_QUANTUM (see the module docstring);
+    False keeps the frames' values (float64 from the engine). Everything else is exact either way.
 
-    Time series grow by one row per output in chunked datasets, so long runs stream to disk."""
+    Time series grow in whole compressed chunks (a chunk's rows wait in memory, at most about 16 MB
+    per series), so long runs stream to disk."""
 
     def __init__(
         self,
@@ -129,14 +200,19 @@ class ResultWriter:
         *,
         time_step: float | None = None,
         triangle_impulse: bool = False,
+        compact: bool = False,
     ):
         self.path = Path(path)
         if not self.path.parent.is_dir():
             raise ResultsError(self.path, f"folder {self.path.parent} does not exist")
         self._tmp = self.path.parent / f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp"
         self._triangles = triangle_impulse
+        self.compact = bool(compact)
         self._count = 0
         self._closed = False
+        self._series_by_name: dict[str, _Series] = {}
+        self._quantum: dict[str, float] = {}
+        self._max_error: dict[str, float] = {}
         self.radius = _numpy(model.particle_radius).astype(np.float64)
         self.mass = _numpy(getattr(model, "particle_mass", np.full(self.radius.shape, np.nan)))
         pairs = getattr(model, "bond_pairs", None)
@@ -168,6 +244,7 @@ class ResultWriter:
         f.attrs["created"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         f.attrs["complete"] = False
         f.attrs["output_count"] = 0
+        f.attrs["particle_storage"] = "compact" if self.compact else "full"
         if getattr(model, "time_step_source", None) is not None:
             _set_attrs(
                 f,
@@ -191,34 +268,74 @@ class ResultWriter:
                 self._series(f"walls/{name}/{key}", (), np.float64)
             group.attrs["index"] = self.wall_names.index(name)
         bonds = f.create_group("bonds")
-        bonds.create_dataset("pairs", data=self.bond_pairs.astype(np.int64))
+        self._static(bonds, "pairs", self.bond_pairs.astype(np.int64))
         self._series("bonds/intact", (len(self.bond_pairs),), np.bool_)
 
     def _static(self, group: h5py.Group, name: str, data: np.ndarray) -> None:
-        ds = group.create_dataset(name, data=data)
+        ds = group.create_dataset(name, data=data, **_compression(data))
         ds.attrs["units"] = _UNITS.get(name, "")
 
-    def _series(self, name: str, row: tuple[int, ...], dtype: Any) -> h5py.Dataset:
-        """A dataset that grows along its first axis; chunks of about 256 kB (at least one row)."""
+    def _series(
+        self, name: str, row: tuple[int, ...], dtype: Any, chunks: tuple[int, ...] | None = None
+    ) -> h5py.Dataset:
+        """A dataset that grows along its first axis, compressed. chunks: None gives chunks of about
+        256 kB (at least one row, at most 1024)."""
         row_bytes = max(1, int(np.prod(row, dtype=np.int64)) * np.dtype(dtype).itemsize)
-        chunk_rows = max(1, min(1024, (256 * 1024) // row_bytes))
+        if chunks is None:
+            chunks = (max(1, min(1024, (256 * 1024) // row_bytes)), *row)
+        sized = all(row) or not row
         ds = self._file.create_dataset(
             name,
             shape=(0, *row),
             maxshape=(None, *row),
             dtype=dtype,
-            chunks=(chunk_rows, *row) if all(row) or not row else None,
+            chunks=chunks if sized else None,
+            **(
+                {"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": True, "fletcher32": True}
+                if sized
+                else {}
+            ),
         )
         ds.attrs["units"] = _UNITS.get(name.rsplit("/", 1)[-1], "")
+        block = min(chunks[0], max(1, _BUFFER_BYTES // row_bytes))
+        self._series_by_name[name] = _Series(ds, block)
         return ds
 
+    def _particle_series(self, key: str, dtype: Any) -> None:
+        n = len(self.radius)
+        dtype = np.dtype(dtype)
+        stored = np.dtype(np.float32) if self.compact or dtype == np.float32 else dtype
+        rows = max(1, min(CHUNK_ROWS, _BUFFER_BYTES // max(1, n * 3 * stored.itemsize)))
+        chunks = (rows, max(1, min(n, CHUNK_PARTICLES)), 3)
+        ds = self._series(f"particles/{key}", (n, 3), stored, chunks=chunks)
+        self._quantum[key] = COMPACT_QUANTUM[key] if self.compact and dtype != np.float32 else 0.0
+        self._max_error[key] = 0.0
+        ds.attrs["quantum"] = self._quantum[key]
+
+    def _check_row(self, name: str, value: np.ndarray) -> None:
+        expected = self._series_by_name[name].ds.shape[1:]
+        if value.shape != expected:
+            raise ValueError(f"{name}: frame gives shape {value.shape}, the result expects {expected}")
+
     def _append(self, name: str, value: Any) -> None:
-        ds = self._file[name]
-        value = np.asarray(value, dtype=ds.dtype)
-        if value.shape != ds.shape[1:]:
-            raise ValueError(f"{name}: frame gives shape {value.shape}, the result expects {ds.shape[1:]}")
-        ds.resize(self._count + 1, axis=0)
-        ds[self._count] = value
+        series = self._series_by_name[name]
+        value = np.asarray(value, dtype=series.ds.dtype)
+        self._check_row(name, value)
+        series.append(value)
+
+    def _append_particles(self, key: str, value: np.ndarray) -> None:
+        """Append one particle row, rounded to the series' quantum (tracking the largest error)."""
+        name = f"particles/{key}"
+        q = self._quantum[key]
+        if q > 0.0:
+            exact = value.astype(np.float64, copy=False)
+            stored = (np.round(exact / q) * q).astype(np.float32)
+            error = np.abs(stored - exact)
+            finite = np.isfinite(error)
+            if finite.any():
+                self._max_error[key] = max(self._max_error[key], float(error[finite].max()))
+            value = stored
+        self._series_by_name[name].append(np.asarray(value, dtype=self._series_by_name[name].ds.dtype))
 
     # ----------------------------------------------------------------------------------- observer
 
@@ -229,23 +346,22 @@ class ResultWriter:
         """Append one output row from an engine `Frame`."""
         if self._closed:
             raise RuntimeError(f"{self.path}: the writer is closed")
-        n = len(self.radius)
-        f = self._file
+        state = {key: _numpy(getattr(frame, f"particle_{key}")) for key in PARTICLE_SERIES}
         if self._count == 0:
-            for key in ("position", "velocity", "angular_velocity"):
-                data = _numpy(getattr(frame, f"particle_{key}"))
-                dtype = data.dtype if data.dtype.kind == "f" else np.float64
-                self._series(f"particles/{key}", (n, 3), dtype)
+            for key, data in state.items():
+                self._particle_series(key, data.dtype if data.dtype.kind == "f" else np.float64)
             if self._triangles:
                 for name, tri in (getattr(frame, "triangle_impulse", None) or {}).items():
                     self._series(f"walls/{name}/triangle_impulse", _numpy(tri).shape, np.float64)
-        self._append("time", frame.time)
-        self._append("step", frame.step)
-        for key in ("position", "velocity", "angular_velocity"):
-            self._append(f"particles/{key}", _numpy(getattr(frame, f"particle_{key}")))
+        for key, data in state.items():  # check the whole frame before any row is kept
+            self._check_row(f"particles/{key}", data)
         names = list(frame.wall_names)
         if names != self.wall_names:
             raise ValueError(f"frame walls {names} differ from the model's {self.wall_names}")
+        for key, data in state.items():
+            self._append_particles(key, data)
+        self._append("time", frame.time)
+        self._append("step", frame.step)
         per_wall = {
             "force": _numpy(frame.wall_force),
             "torque": _numpy(frame.wall_torque),
@@ -256,11 +372,11 @@ class ResultWriter:
         for w, name in enumerate(names):
             for key, data in per_wall.items():
                 self._append(f"walls/{name}/{key}", data[w])
-            if self._triangles and f"walls/{name}/triangle_impulse" in f:
+            if self._triangles and f"walls/{name}/triangle_impulse" in self._series_by_name:
                 self._append(f"walls/{name}/triangle_impulse", _numpy(frame.triangle_impulse[name]))
         self._append("bonds/intact", _numpy(frame.bond_intact).astype(bool))
         self._count += 1
-        f.attrs["output_count"] = self._count
+        self._file.attrs["output_count"] = self._count
 
     def on_finish(self, sim: Any) -> None:
         self._file.attrs["final_time"] = float(sim.time)
@@ -273,7 +389,7 @@ class ResultWriter:
     ) -> None:
         """Add study data: `/name/<key>` datasets from `arrays` (a nested dict makes a sub-group) and
         attributes from `attrs` (dicts and lists are stored as JSON). `name` may be a path ("drop/sensor")
-        but not one of the contract's groups."""
+        but not one of the contract's groups. Arrays are stored losslessly (gzip with shuffle)."""
         top = name.strip("/").split("/")[0]
         if not top or top in RESERVED_GROUPS:
             raise ValueError(f"add_group: name must not be empty or one of {RESERVED_GROUPS}, got {name!r}")
@@ -289,7 +405,7 @@ class ResultWriter:
                 data = np.asarray(value)
                 if data.dtype.kind in "OU":
                     data = data.astype(h5py.string_dtype())
-                group.create_dataset(key, data=data)
+                group.create_dataset(key, data=data, **_compression(data))
 
     # ---------------------------------------------------------------------------------- finishing
 
@@ -299,8 +415,16 @@ class ResultWriter:
             return self.path
         try:
             if self._count == 0:
-                for key in ("position", "velocity", "angular_velocity"):
-                    self._series(f"particles/{key}", (len(self.radius), 3), np.float64)
+                for key in PARTICLE_SERIES:
+                    self._particle_series(key, np.float64)
+            for series in self._series_by_name.values():
+                series.flush()
+            for key in PARTICLE_SERIES:
+                ds = self._file[f"particles/{key}"]
+                ds.attrs["max_error"] = self._max_error[key]
+                ds.attrs["precision"] = _precision_text(
+                    key, ds.dtype, self._quantum[key], self._max_error[key]
+                )
             self._file.attrs["complete"] = True
             self._file.close()
             with open(self._tmp, "rb") as handle:
@@ -365,7 +489,8 @@ class Group:
 
 @dataclass
 class Results:
-    """A validated result file in memory. Particle time series are None when read with particles=False."""
+    """A validated result file in memory. Particle time series are None when read with particles=False;
+    they come back in their stored dtype (float32 in compact files, see `particle_precision`)."""
 
     path: Path
     schema_version: int
@@ -385,6 +510,8 @@ class Results:
     time_step: float
     attrs: dict[str, Any]
     groups: dict[str, Group]
+    #: per particle series ("position", ...): the largest |stored - computed| in the file, SI (0: exact)
+    particle_precision: dict[str, float] = field(default_factory=dict)
 
     @property
     def output_count(self) -> int:
@@ -450,7 +577,16 @@ def _read(f: h5py.File, path: Path, particles: bool) -> Results:
     for key in ("schema_version", "spec", "cards", "package_version", "time_step"):
         if key not in attrs:
             raise ResultsError(path, f"attribute {key!r} is missing (not a workbench result file?)")
-    version = int(attrs["schema_version"])
+    try:
+        version = int(attrs["schema_version"])
+    except (TypeError, ValueError):
+        raise ResultsError(
+            path, f"attribute schema_version is {attrs['schema_version']!r}, not a whole number"
+        ) from None
+    if version < 1:
+        raise ResultsError(
+            path, f"schema version {version} is not one this workbench writes (1 to {SCHEMA_VERSION})"
+        )
     if version > SCHEMA_VERSION:
         raise ResultsError(
             path,
@@ -470,10 +606,9 @@ def _read(f: h5py.File, path: Path, particles: bool) -> Results:
     radius = _dataset(f, path, "particles/radius", (None,))
     n = len(radius)
     mass = _dataset(f, path, "particles/mass", (n,))
-    state = {
-        key: _dataset(f, path, f"particles/{key}", (t, n, 3), load=particles)
-        for key in ("position", "velocity", "angular_velocity")
-    }
+    state = {key: _dataset(f, path, f"particles/{key}", (t, n, 3), load=particles) for key in PARTICLE_SERIES}
+    # schema 1 stored the frames' values as they were; schema 2 states the error of each series
+    precision = {key: float(f[f"particles/{key}"].attrs.get("max_error", 0.0)) for key in PARTICLE_SERIES}
     walls: dict[str, WallResult] = {}
     if "walls" not in f:
         raise ResultsError(path, "group /walls is missing")
@@ -520,4 +655,5 @@ def _read(f: h5py.File, path: Path, particles: bool) -> Results:
         time_step=float(attrs["time_step"]),
         attrs=attrs,
         groups=groups,
+        particle_precision=precision,
     )

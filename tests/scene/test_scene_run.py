@@ -34,7 +34,8 @@ def _invoke(args):
 def test_two_spheres_and_a_plate(tmp_path, device):
     spec = write_spec(tmp_path, spec_data())
     out = tmp_path / "two.h5"
-    result = _invoke([spec, "--out", out, "--json", "--device", device])
+    # --full: float64 particle series, as the checks below compare them to round-off
+    result = _invoke([spec, "--out", out, "--json", "--device", device, "--full"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     r = read_results(out)

@@ -40,6 +40,7 @@ _OPTION = {
     "out": "--out",
     "rrd": "--rrd",
     "record_every": "--record-every",
+    "full": "--full",
 }
 
 
@@ -100,7 +101,18 @@ def _option_message(message: str) -> str:
 @click.option("--out", type=click.Path(path_type=Path), default=None, help="Write the HDF5 result here.")
 @click.option("--rrd", type=click.Path(path_type=Path), default=None, help="Write a Rerun recording (.rrd).")
 @click.option(
-    "--record-every", type=int, default=1, show_default=True, help="Recording: particles every n-th output."
+    "--record-every",
+    type=int,
+    default=None,
+    help="Recording: particles every n-th output (default: the stride that keeps the particle frames "
+    "within 48 MiB; every output with --full).",
+)
+@click.option(
+    "--full",
+    is_flag=True,
+    default=False,
+    help="Keep everything at full precision: particle series float64 in --out (default: float32 to a "
+    "stated precision) and every output in --rrd.",
 )
 @click.option(
     "--library", "library_dir", type=click.Path(path_type=Path), default=None, help="User card folder."

@@ -118,19 +118,22 @@ def execute(
     progress: bool = True,
     check: bool = False,
     profile: StartProfile | None = None,
+    full: bool = False,
 ) -> dict[str, Any]:
     """Run a spec file to a result file; returns the summary (`startup_s`: s from process start to the
     first step). With `check`, stop after building the model and return what would run. `profile`
-    collects the start-up phases. Raises _Fail with the exit code."""
+    collects the start-up phases. `full`: particle series float64 as computed (default: float32 to the
+    precision `workbench.results` states) and every output in the recording. Raises _Fail with the
+    exit code."""
     profile = profile or StartProfile()
     profile.hold_gc()
     try:
-        return _execute(spec_path, out, device, rrd, library, progress, check, profile)
+        return _execute(spec_path, out, device, rrd, library, progress, check, profile, full)
     finally:
         profile.release_gc()
 
 
-def _execute(spec_path, out, device, rrd, library, progress, check, profile) -> dict[str, Any]:
+def _execute(spec_path, out, device, rrd, library, progress, check, profile, full=False) -> dict[str, Any]:
     if out is None and not check:
         raise _Fail(EXIT_BAD_INPUT, "--out: required (the result file, .h5), unless --check is given")
     if out is not None:
@@ -176,7 +179,7 @@ def _execute(spec_path, out, device, rrd, library, progress, check, profile) -> 
         raise _Fail(EXIT_BAD_INPUT, f"{spec_path}: the engine refused the scene: {exc}") from None
     if check:
         return _plan(scene, model, prov)
-    return _simulate(scene, model, prov, out, rrd, progress, profile)
+    return _simulate(scene, model, prov, out, rrd, progress, profile, full)
 
 
 def _plan(scene: Any, model: Any, prov: Any) -> dict[str, Any]:
@@ -234,7 +237,14 @@ class _FirstStep:
 
 
 def _simulate(
-    scene: Any, model: Any, prov: Any, out: Path, rrd: Path | None, show: bool, profile: StartProfile
+    scene: Any,
+    model: Any,
+    prov: Any,
+    out: Path,
+    rrd: Path | None,
+    show: bool,
+    profile: StartProfile,
+    full: bool = False,
 ) -> dict[str, Any]:
     from workbench.engine import Simulation, SimulationUnstable
     from workbench.results import ResultWriter
@@ -249,11 +259,13 @@ def _simulate(
     try:
         with ExitStack() as stack, _sigterm_as_interrupt():
             writer = stack.enter_context(
-                ResultWriter(out, model, prov.spec_json(), prov.cards_json(), prov.extra_attrs())
+                ResultWriter(
+                    out, model, prov.spec_json(), prov.cards_json(), prov.extra_attrs(), compact=not full
+                )
             )
             observers = [writer, summary]
             if rrd is not None:
-                observers.append(stack.enter_context(_recorder(rrd, model, scene)))
+                observers.append(stack.enter_context(_recorder(rrd, model, scene, full)))
             observers.append(first_step)
             settings = scene.spec.simulation
             # The writers stream every frame to disk; keeping them too would hold all particle states.
@@ -312,12 +324,18 @@ def _plane_patch(
 
 
 @contextmanager
-def _recorder(rrd: Path, model: Any, scene: Any):
-    """A Rerun recorder with the walls logged as static meshes (plane walls as a square patch)."""
-    from workbench.recording import RerunRecorder
+def _recorder(rrd: Path, model: Any, scene: Any, full: bool = False):
+    """A Rerun recorder with the walls logged as static meshes (plane walls as a square patch); the
+    particles on the recorder's default stride, or at every output with `full`."""
+    from workbench.recording import RerunRecorder, output_count
 
+    settings = scene.spec.simulation
     rec = RerunRecorder(
-        rrd, particle_radius=np.asarray(model.particle_radius), bond_pairs=np.asarray(model.bond_pairs)
+        rrd,
+        particle_radius=np.asarray(model.particle_radius),
+        bond_pairs=np.asarray(model.bond_pairs),
+        every=1 if full else None,
+        output_count=output_count(settings.duration, settings.output_interval_s),
     )
     try:
         positions = np.concatenate([scene.spec.spheres.position] + [b.positions for b in scene.bodies])
@@ -390,6 +408,12 @@ def _print_summary(s: dict[str, Any]) -> None:
     is_flag=True,
     help="Validate the spec and build the scene (cards, files, packing), run nothing.",
 )
+@click.option(
+    "--full",
+    is_flag=True,
+    help="Particle series float64 as computed (default: float32 to a stated precision) and every "
+    "output in --rrd.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary (or the error) as JSON on stdout.")
 @click.option(
     "--profile-start",
@@ -405,6 +429,7 @@ def run(
     check: bool,
     as_json: bool,
     profile_start: bool = False,
+    full: bool = False,
 ) -> None:
     """Run the scene SPEC (TOML or JSON, SI units) and write its HDF5 result to --out.
 
@@ -416,7 +441,7 @@ def run(
     profile = StartProfile()
     try:
         summary = execute(
-            spec_path, out, device, rrd, library, progress=True, check=check, profile=profile
+            spec_path, out, device, rrd, library, progress=True, check=check, profile=profile, full=full
         )
     except _Fail as exc:
         if as_json:

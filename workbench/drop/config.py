@@ -100,8 +100,17 @@ class DropConfig(BaseModel):
     rolling: Literal["edem", "rvd", "none"] = "edem"
     gravity_m_s2: float = Field(default=9.81, gt=0.0, le=100.0, description="gravity, m/s^2, acting along -z")
     device: str = Field(default="cpu", description="'cpu' or 'cuda:N'")
-    record_every: int = Field(
-        default=1, ge=1, le=100_000, description="recording: particles every n-th output"
+    record_every: int | None = Field(
+        default=None,
+        ge=1,
+        le=100_000,
+        description="recording: particles every n-th output; None: the stride that keeps the particle "
+        "frames within workbench.recording.PARTICLE_BUDGET_BYTES (every output with full)",
+    )
+    full: bool = Field(
+        default=False,
+        description="results: particle series float64 as computed (default: float32 to a stated precision, "
+        "see workbench.results); recording: every output",
     )
 
     @field_validator("card", "plate_card")

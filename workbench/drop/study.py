@@ -194,7 +194,7 @@ def run_replicate(
             writer = _result_writer(out, rd, model)
             observers.append(writer)
         if rrd is not None:
-            recorder = _recorder(rrd, rd, model)
+            recorder = _recorder(rrd, rd, model, simulated_duration(rd, particles))
             observers.append(recorder)
         duration = simulated_duration(rd, particles)
         try:
@@ -372,6 +372,7 @@ def _result_writer(path: Path, rd: ResolvedDrop, model):
         spec_json=json.dumps({"study": "drop", "config": cfg.model_dump(mode="json")}, sort_keys=True),
         cards_json=_cards_json(rd),
         extra_attrs={"study": "drop", "workbench_version": __version__},
+        compact=not rd.config.full,
     )
 
 
@@ -427,9 +428,9 @@ def _write_study_groups(
     writer.add_group("summary", {}, {"json": json.dumps(summary, sort_keys=True)})
 
 
-def _recorder(path: Path, rd: ResolvedDrop, model):
+def _recorder(path: Path, rd: ResolvedDrop, model, duration: float):
     from geometry import primitives
-    from workbench.recording import RerunRecorder, default_blueprint
+    from workbench.recording import RerunRecorder, default_blueprint, output_count
 
     recorder = RerunRecorder(
         path,
@@ -443,7 +444,8 @@ def _recorder(path: Path, rd: ResolvedDrop, model):
             )
         ),
         speed_max=math.sqrt(2.0 * rd.config.gravity_m_s2 * rd.height),
-        every=rd.config.record_every,
+        every=rd.config.record_every or (1 if rd.config.full else None),
+        output_count=output_count(duration, rd.output_interval),
     )
     plate = primitives.plate(PLATE_DRAWN_SIZE, PLATE_DRAWN_SIZE)
     recorder.log_mesh(f"world/walls/{PLATE_NAME}", plate.vertices, plate.faces)
@@ -470,7 +472,7 @@ def _record_study(recorder, rd: ResolvedDrop, arrays: dict, reading: TekscanRead
         "sensor/pressure", reading.frame_time, reading.frame_pressure, vmax=spec.saturation_pressure
     )
     live = arrays["sensel_impulse"] / (rd.output_interval * spec.sensel_area)  # Pa, mean over each output
-    every = rd.config.record_every
+    every = rd.config.record_every or 1
     recorder.log_images(
         "sensor_live/pressure",
         t[::every],

@@ -1,17 +1,20 @@
 """Write a simulation to a Rerun recording on a ``sim_time`` timeline.
 
-:class:`RerunRecorder` is an engine observer (``on_output``): at every
-output it logs the particles (``world/particles``: radius, coloured by speed), the bonds
-(``world/bonds/intact``: segments coloured by stress ratio, ``world/bonds/broken``: thin grey
-segments between the particles of every broken bond) and the force magnitude on each wall
-(``walls/<name>/force``). Studies add their own curves (:meth:`log_series`), maps
-(:meth:`log_images`) and geometry (:meth:`log_mesh`). The file is written to a temporary file in
-the same folder and moved into place by :meth:`close`, so an interrupted run leaves nothing
-half-written under the requested name.
+:class:`RerunRecorder` is an engine observer (``on_output``): it logs the force magnitude on each wall
+(``walls/<name>/force``) at every output, and one output in ``every`` (and the last) the particles
+(``world/particles``: float32 positions coloured by speed, RGB uint8; the radii once, static), the
+bonds (``world/bonds/intact``: segments coloured by stress ratio, ``world/bonds/broken``: thin grey
+segments between the particles of every broken bond). By default ``every`` is the smallest stride
+that keeps the particle and bond data within ``PARTICLE_BUDGET_BYTES`` over the run
+(:func:`particle_stride`), so the file size follows the particle count, not the run's length alone.
+Studies add their own curves (:meth:`log_series`), maps (:meth:`log_images`) and geometry
+(:meth:`log_mesh`). The file is written to a temporary file in the same folder and moved into place
+by :meth:`close`, so an interrupted run leaves nothing half-written under the requested name.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -29,6 +32,30 @@ from workbench.recording.colormap import stress, viridis
 
 TIMELINE = "sim_time"
 _BROKEN_COLOR = (110, 110, 110)
+
+#: particle and bond data of a recording by default, bytes as logged (Rerun compresses them further)
+PARTICLE_BUDGET_BYTES = 48 * 2**20
+
+
+def frame_bytes(particle_count: int, bond_count: int = 0) -> int:
+    """Bytes one particle frame logs: per particle a float32 position (12) and an RGBA colour (4); per
+    bond two float32 end points (24), a colour (4) and its strip offset (4)."""
+    return 16 * int(particle_count) + 32 * int(bond_count)
+
+
+def particle_stride(
+    output_count: int, particle_count: int, bond_count: int = 0, budget_bytes: int = PARTICLE_BUDGET_BYTES
+) -> int:
+    """The smallest stride ``every`` whose ceil(output_count / every) particle frames fit ``budget_bytes``
+    (at least 1; one frame when even a single frame exceeds the budget)."""
+    frames = max(1, int(budget_bytes) // max(1, frame_bytes(particle_count, bond_count)))
+    return max(1, math.ceil(int(output_count) / frames))
+
+
+def output_count(duration: float, output_interval: float) -> int:
+    """The number of outputs ``Simulation.run(duration, output_interval)`` emits (t = 0 and the end
+    included), to size the stride before the run."""
+    return int(math.ceil(duration / output_interval - 1e-9)) + 1
 
 
 def default_blueprint(
@@ -58,7 +85,10 @@ class RerunRecorder:
 
     ``particle_radius`` (n,) m and ``bond_pairs`` (m, 2) global ids come from the model;
     ``speed_max`` m/s sets the top of the speed colour scale (None: the fastest particle at the
-    first output); ``every`` logs one output in ``every``.
+    first output). ``every``: log the particles and bonds of one output in ``every`` (and of the last
+    output); None: :func:`particle_stride` of ``output_count`` (the outputs the run will emit, see
+    :func:`output_count`) within ``budget_bytes``, or every output when ``output_count`` is None.
+    Wall forces are logged at every output regardless.
     """
 
     def __init__(
@@ -70,12 +100,14 @@ class RerunRecorder:
         application_id: str = "transplanter-workbench",
         blueprint: rrb.Blueprint | None = None,
         speed_max: float | None = None,
-        every: int = 1,
+        every: int | None = None,
+        output_count: int | None = None,
+        budget_bytes: int = PARTICLE_BUDGET_BYTES,
     ) -> None:
         self.path = Path(path)
         if not self.path.parent.is_dir():
             raise ValueError(f"recording path {self.path}: folder {self.path.parent} does not exist")
-        if every < 1:
+        if every is not None and every < 1:
             raise ValueError(f"every must be >= 1, got {every}")
         self._tmp = self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex[:8]}.tmp")
         self.radius = np.asarray(particle_radius, dtype=np.float32).reshape(-1)
@@ -83,46 +115,55 @@ class RerunRecorder:
             np.zeros((0, 2), np.int64) if bond_pairs is None else np.asarray(bond_pairs).reshape(-1, 2)
         )
         self.speed_max = speed_max
-        self.every = every
+        if every is None:
+            every = (
+                1
+                if output_count is None
+                else particle_stride(output_count, len(self.radius), len(self.bond_pairs), budget_bytes)
+            )
+        self.every = int(every)
         self._outputs = 0
+        self._pending = None  # the latest output whose particles were not logged
         self.rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4().hex)
         self.rec.save(str(self._tmp), default_blueprint=blueprint or default_blueprint())
         self._closed = False
+        # what does not change over the run is logged once, static
+        self.rec.log("world/particles", rr.Points3D.from_fields(radii=self.radius), static=True)
+        if len(self.bond_pairs):
+            thin = float(self.radius.min())
+            self.rec.log("world/bonds/intact", rr.LineStrips3D.from_fields(radii=0.15 * thin), static=True)
+            self.rec.log(
+                "world/bonds/broken",
+                rr.LineStrips3D.from_fields(radii=0.05 * thin, colors=_BROKEN_COLOR),
+                static=True,
+            )
 
     # -- engine observer -------------------------------------------------------------------------
     def on_output(self, frame) -> None:
-        """Log the particles, the bonds and the wall forces of one output ``Frame``."""
+        """Log the wall forces of one output ``Frame``, and its particles and bonds on the stride."""
         index = self._outputs
         self._outputs += 1
         self.rec.set_time(TIMELINE, duration=float(frame.time))
         for i, name in enumerate(frame.wall_names):
             self.rec.log(f"walls/{name}/force", rr.Scalars(float(np.linalg.norm(frame.wall_force[i]))))
         if index % self.every:
+            self._pending = frame
             return
+        self._pending = None
+        self._log_particles(frame)
+
+    def _log_particles(self, frame) -> None:
         pos = np.asarray(frame.particle_position, dtype=np.float32)
         speed = np.linalg.norm(frame.particle_velocity, axis=1)
         if self.speed_max is None:
             self.speed_max = max(float(speed.max()), 1e-9)
-        self.rec.log(
-            "world/particles",
-            rr.Points3D(pos, radii=self.radius, colors=viridis(speed, 0.0, self.speed_max)),
-        )
+        self.rec.log("world/particles", rr.Points3D(pos, colors=viridis(speed, 0.0, self.speed_max)))
         if len(self.bond_pairs):
             intact = np.asarray(frame.bond_intact, dtype=bool)
-            segments = pos[self.bond_pairs]  # (m, 2, 3)
+            segments = pos[self.bond_pairs]  # (m, 2, 3) float32
             ratio = np.asarray(frame.bond_stress_ratio)[intact]
-            self.rec.log(
-                "world/bonds/intact",
-                rr.LineStrips3D(
-                    segments[intact], radii=0.15 * float(self.radius.min()), colors=stress(ratio)
-                ),
-            )
-            self.rec.log(
-                "world/bonds/broken",
-                rr.LineStrips3D(
-                    segments[~intact], radii=0.05 * float(self.radius.min()), colors=_BROKEN_COLOR
-                ),
-            )
+            self.rec.log("world/bonds/intact", rr.LineStrips3D(segments[intact], colors=stress(ratio)))
+            self.rec.log("world/bonds/broken", rr.LineStrips3D(segments[~intact]))
 
     # -- study data ------------------------------------------------------------------------------
     def log_mesh(
@@ -176,6 +217,10 @@ class RerunRecorder:
             return self.path
         self._closed = True
         try:
+            if self._pending is not None:  # the run's last state, off the stride
+                self.rec.set_time(TIMELINE, duration=float(self._pending.time))
+                self._log_particles(self._pending)
+                self._pending = None
             self.rec.flush()
             self.rec.disconnect()
             os.replace(self._tmp, self.path)
