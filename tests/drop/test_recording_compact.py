@@ -93,6 +93,7 @@ def test_recording_layout(tmp_path, every):
     logged = list(range(0, count, expected_every))
     if logged[-1] != count - 1:
         logged.append(count - 1)
+    assert rec.frame_indices(count).tolist() == logged
     positions = _rows(chunks, "/world/particles", "Points3D:positions")
     assert len(positions) == len(logged)
     np.testing.assert_array_equal(

@@ -1,7 +1,9 @@
 """Rerun recording of one impact condition: the pot (from the drop's recorder) and the part coloured
-by contact pressure, per output, as vertex colours (each vertex takes the largest pressure of the
-triangles around it; viridis from 0 to the run's largest triangle pressure), the part coloured by its
-peak pressure over the whole run (``peak/part``, static), and the part's force against time."""
+by contact pressure as vertex colours (each vertex takes the largest pressure of the triangles around
+it; viridis from 0 to the run's largest triangle pressure) at the outputs the recorder logs the
+particles at (its stride and the last output; the triangles once, static), the part coloured by its
+peak pressure over the whole run (``peak/part``, static), and the part's force against time at every
+output."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from workbench.recording import RerunRecorder
+from workbench.recording import RerunRecorder, output_count
 from workbench.recording.colormap import viridis
 from workbench.recording.rerun_recorder import TIMELINE
 
@@ -35,7 +37,10 @@ def blueprint() -> rrb.Blueprint:
 
 
 def part_recorder(path, pc, model) -> RerunRecorder:
-    """A recorder for the condition ``pc`` (a PreparedCondition), before the run."""
+    """A recorder for the condition ``pc`` (a PreparedCondition), before the run; the particles on the
+    default stride for the run's outputs."""
+    from workbench.impact.condition import simulated_duration
+
     speed = float(np.linalg.norm(pc.impact_velocity))
     return RerunRecorder(
         path,
@@ -44,6 +49,7 @@ def part_recorder(path, pc, model) -> RerunRecorder:
         application_id="workbench-impact",
         blueprint=blueprint(),
         speed_max=max(speed, 1e-6) if math.isfinite(speed) else None,
+        output_count=output_count(simulated_duration(pc), pc.drop.output_interval),
     )
 
 
@@ -56,22 +62,25 @@ def vertex_values(faces: np.ndarray, values: np.ndarray, vertex_count: int) -> n
 
 
 def record_pressure(recorder: RerunRecorder, pc, arrays: dict, summary: dict) -> None:
-    """Log the part at every output with pressure vertex colours, the force curves and a summary note."""
+    """Log the part with pressure vertex colours at the recorder's particle outputs, the force curves
+    (every output) and a summary note."""
     faces = pc.part.faces
     times = arrays["time"]
     pressure = arrays["triangle_pressure"]
     vmax = max(float(pressure.max()), 1e-9)
     motion_time = pc.condition.phase_ms * 1e-3 - pc.touch_time
-    for k, t in enumerate(times):
-        vertices = pc.part.at(motion_time + float(t))[0]
+    recorder.rec.log(
+        PART_ENTITY, rr.Mesh3D.from_fields(triangle_indices=np.asarray(faces, dtype=np.uint32)), static=True
+    )
+    for k in recorder.frame_indices(len(times)):
+        t = float(times[k])
+        vertices = pc.part.at(motion_time + t)[0]
         colours = viridis(vertex_values(faces, pressure[k], len(vertices)), 0.0, vmax)
-        recorder.rec.set_time(TIMELINE, duration=float(t))
+        recorder.rec.set_time(TIMELINE, duration=t)
         recorder.rec.log(
             PART_ENTITY,
-            rr.Mesh3D(
-                vertex_positions=np.asarray(vertices, dtype=np.float32),
-                triangle_indices=np.asarray(faces, dtype=np.uint32),
-                vertex_colors=colours,
+            rr.Mesh3D.from_fields(
+                vertex_positions=np.asarray(vertices, dtype=np.float32), vertex_colors=colours
             ),
         )
     rest = pc.part.at(motion_time)[0]

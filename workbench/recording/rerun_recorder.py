@@ -138,6 +138,12 @@ class RerunRecorder:
                 static=True,
             )
 
+    def frame_indices(self, count: int) -> np.ndarray:
+        """The outputs (0-based, of ``count``) whose particles this recorder logs: the stride and the last.
+        Studies log their own per-output 3-D data (a moving part, say) at the same outputs."""
+        index = np.arange(0, count, self.every)
+        return index if count == 0 or index[-1] == count - 1 else np.append(index, count - 1)
+
     # -- engine observer -------------------------------------------------------------------------
     def on_output(self, frame) -> None:
         """Log the wall forces of one output ``Frame``, and its particles and bonds on the stride."""
