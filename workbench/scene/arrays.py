@@ -489,7 +489,9 @@ def _columns_block(
             raise BlockError([f"{block}.sha256: the file {path} has SHA-256 {digest}, expected {expected!r}"])
         arrays = read_arrays(path, block, f"{block}.file")
         problems = [
-            f"{block}.file: unknown array {k!r} in {path.name}; allowed: {', '.join(columns)}"
+            f"{block}.file: unknown array {k!r} in {path.name}; allowed: {', '.join(columns)} (a file for "
+            "both spheres and bonds holds them in groups 'spheres' and 'bonds', in an .npz as keys "
+            "'spheres/NAME' and 'bonds/NAME')"
             for k in arrays
             if k not in columns
         ]

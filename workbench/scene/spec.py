@@ -1,7 +1,8 @@
 """The scene spec: pydantic v2 models of a TOML/JSON scene, SI units, `extra="forbid"` everywhere.
 
-Everything in this module is pure validation: ranges, field names and references between the
-sections of one spec. Material cards, mesh files and packings are resolved in `resolve.py`.
+Everything in this module is validation: ranges, field names and references between the sections of
+one spec. The loose spheres and bonds are read into arrays and checked with numpy (`arrays.py`, which also
+reads their .npz / .h5 files); material cards, mesh files and packings are resolved in `resolve.py`.
 """
 
 from __future__ import annotations
