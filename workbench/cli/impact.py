@@ -2,10 +2,14 @@
 
     workbench impact STUDY.toml [--workers N | --scheduler ADDRESS] [--out DIR] [--json]
     workbench impact example [--workers N | --scheduler ADDRESS] [--out DIR] [--json]
+    workbench impact example --calibration CAL_DIR --card-samples 3
 
 STUDY runs a study file; `example` runs the shipped one (two duckbill jaw designs, drops from 100 to
 400 mm at three tilts). Everything is checked before anything runs (bad input: exit status 2); a
 failed run exits with 1. A rerun with the same --out resumes: finished conditions are not repeated.
+`--card-samples N` runs every condition on N cards drawn from the pot card's calibration solution set
+(the study's `[pot] card_samples`); `--calibration` takes the pot card from a `workbench calibrate`
+output folder (or a card file) instead of the study's `pot.card`.
 """
 
 from __future__ import annotations
@@ -48,6 +52,20 @@ def _options(f):
                 default=None,
                 help="User card folder.",
             ),
+            click.option(
+                "--card-samples",
+                type=int,
+                default=None,
+                help="Run every condition on N (2 or more) cards drawn from the pot card's calibration "
+                "solution set (default: the study's pot.card_samples).",
+            ),
+            click.option(
+                "--calibration",
+                type=click.Path(path_type=Path),
+                default=None,
+                help="The pot card: a `workbench calibrate` output folder (the card it wrote) or a card "
+                "file, instead of the study's pot.card.",
+            ),
             click.option("--json", "as_json", is_flag=True, help="Print the results as JSON on stdout."),
         ]
     ):
@@ -56,19 +74,43 @@ def _options(f):
 
 
 def _run(
-    study_path: Path, workers, scheduler, out, device, rank_by, no_recording, library_dir, as_json
+    study_path: Path,
+    workers,
+    scheduler,
+    out,
+    device,
+    rank_by,
+    no_recording,
+    library_dir,
+    card_samples,
+    calibration,
+    as_json,
 ) -> None:
     from pydantic import ValidationError
 
     from materials import Library
     from workbench.devices import quiet_warp
     from workbench.impact import ImpactError, load_study, run_study
+    from workbench.impact.samples import calibrated_card
 
     quiet_warp()
     if workers is not None and scheduler is not None:
         fail(EXIT_BAD_INPUT, "--workers and --scheduler exclude each other: give one")
+    if card_samples is not None and card_samples < 2:
+        fail(
+            EXIT_BAD_INPUT,
+            f"--card-samples: {card_samples} card samples; allowed: 2 or more (leave it out to run the "
+            "card itself)",
+        )
+    pot_card = None
     try:
         study = load_study(study_path)
+        if calibration is not None:
+            pot_card = calibrated_card(calibration)
+            study = study.model_copy(update={"pot": study.pot.model_copy(update={"card": pot_card.ref})})
+        if card_samples is not None:
+            pot = study.pot.model_validate({**study.pot.model_dump(), "card_samples": card_samples})
+            study = study.model_copy(update={"pot": pot})
         if device is not None:
             sim = study.simulation.model_validate({**study.simulation.model_dump(), "device": device})
             study = study.model_copy(update={"simulation": sim})
@@ -84,11 +126,19 @@ def _run(
             progress=True,
             library=Library(library_dir),
             record_worst=False if no_recording else None,
+            pot_card=pot_card,
         )
     except ImpactError as err:
         fail(EXIT_BAD_INPUT, str(err))
-    except ValidationError as err:  # the --device and --rank-by overrides
-        fail(EXIT_BAD_INPUT, "; ".join(e["msg"].removeprefix("Value error, ") for e in err.errors()))
+    except ValidationError as err:  # the --device, --rank-by and --card-samples overrides
+        fail(
+            EXIT_BAD_INPUT,
+            "; ".join(
+                f"{'--card-samples: ' if e['loc'] == ('card_samples',) else ''}"
+                + e["msg"].removeprefix("Value error, ")
+                for e in err.errors()
+            ),
+        )
     except ValueError as err:  # card errors are bad input too
         fail(EXIT_BAD_INPUT, str(err))
     except KeyboardInterrupt:
@@ -96,9 +146,16 @@ def _run(
     except Exception as err:  # noqa: BLE001 - a failed run is reported, not a traceback
         fail(EXIT_RUN_FAILED, f"the impact study failed: {type(err).__name__}: {err}")
     if as_json:
+        from workbench.impact.compare import INTERVAL
+
         data = {
             "rank_by": study.study.rank_by,
             "ranking": result.ranking,
+            "parts": result.uncertainty,
+            "interval": INTERVAL,
+            "ranking_confidence": (result.ranking_confidence or {}).get("value"),
+            "ranking_pairs": result.ranking_confidence,
+            "card_samples": result.card_samples,
             "worst": result.worst,
             "rows": result.rows,
             "files": {k: str(v) for k, v in result.files.items()},
@@ -111,7 +168,14 @@ def _run(
     from workbench.impact.compare import print_table
 
     console = Console()
-    print_table(console, result.rows, result.ranking, study.study.rank_by)
+    print_table(
+        console,
+        result.rows,
+        result.ranking,
+        study.study.rank_by,
+        result.uncertainty,
+        result.ranking_confidence,
+    )
     best = result.ranking[0]
     console.print(
         f"best design by {study.study.rank_by}: [bold]{best['part']}[/bold] (mean {best['mean']:.4g})"

@@ -212,12 +212,16 @@ def run_condition(
     rrd: Path | None = None,
     spec_json: dict | None = None,
     progress=None,
+    card_sample: dict | None = None,
 ) -> tuple[dict, dict]:
     """Simulate and measure one prepared condition; returns (summary dict, per-output arrays).
 
     ``out`` (.h5): the engine result with per-triangle impulses plus the ``impact`` group (forces,
     pressures, maps, damage) and the summary; ``rrd``: a Rerun recording with the part coloured by
-    contact pressure.
+    contact pressure. ``card_sample``: the pot card's place in its calibration's solution set
+    (:meth:`workbench.impact.samples.CardSample.record`): added to the summary and, as root attributes
+    ``card_sample``, ``card_sample_k``, ``card_samples``, ``pot_card_hash`` and ``card_values`` (JSON),
+    to the result file.
     """
     from workbench.engine import Simulation
 
@@ -237,7 +241,11 @@ def run_condition(
                 model,
                 spec_json=json.dumps(spec_json or {}, sort_keys=True),
                 cards_json=json.dumps({"pot": pc.drop.pot.to_dict(), "part": pc.drop.plate.to_dict()}),
-                extra_attrs={"study": "impact", "workbench_version": __version__},
+                extra_attrs={
+                    "study": "impact",
+                    "workbench_version": __version__,
+                    **_card_sample_attrs(card_sample),
+                },
                 triangle_impulse=True,
             )
             observers.append(writer)
@@ -255,6 +263,8 @@ def run_condition(
         )
         arrays = record.arrays()
         summary = summarize(pc, arrays, record, model, sim, _time.perf_counter() - start)
+        if card_sample is not None:
+            summary.update(card_sample)
         if writer is not None:
             _write_groups(writer, pc, arrays, summary)
             writer.close()
@@ -269,6 +279,13 @@ def run_condition(
                 obj.abort()
         raise
     return summary, arrays
+
+
+def _card_sample_attrs(card_sample: dict | None) -> dict:
+    """HDF5 root attributes of a card sample (values as a JSON string)."""
+    if card_sample is None:
+        return {}
+    return {k: json.dumps(v, sort_keys=True) if isinstance(v, dict) else v for k, v in card_sample.items()}
 
 
 def summarize(

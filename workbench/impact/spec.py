@@ -11,6 +11,8 @@ record_worst = true                 # re-run the worst condition with a Rerun re
 card = "sunflower-pot-50@1.0.0"
 particle_radius_mm = 2.5            # optional: the card's particle model otherwise
 tilt_axis = "x"                     # the conditions' tilts turn the pot about this axis
+card_samples = 3                    # optional: every condition on 3 cards drawn from the card's
+                                    # calibration solution set (2 or more; see workbench.impact.samples)
 
 [[parts]]
 name = "duckbill-30"
@@ -159,6 +161,21 @@ class PotSpec(BaseModel):
     assembly: Literal["touching", "gapped"] | None = None
     tilt_axis: Literal["x", "y"] = "x"
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="packing seed of the first replicate")
+    card_samples: int | None = Field(
+        default=None,
+        description="run every condition on this many cards drawn from the card's calibration "
+        "solution set (2 or more; workbench.impact.samples)",
+    )
+
+    @field_validator("card_samples")
+    @classmethod
+    def _card_samples(cls, value: int | None) -> int | None:
+        if value is not None and not 2 <= value <= 50:
+            raise ValueError(
+                f"{value} card samples (--card-samples {value}); allowed: 2 to 50 (the most a "
+                "solution set holds), or leave card_samples out to run the card itself"
+            )
+        return value
 
 
 def _key(value) -> tuple | float:

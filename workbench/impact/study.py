@@ -2,7 +2,9 @@
 
 ``plan_study`` checks everything that can be wrong before anything runs (cards and their
 interactions, part files and sample options, that the pot aimed as asked meets the part, that the
-output folder can be written) and lists the points; ``run_study`` runs them on
+output folder can be written, with ``pot.card_samples`` that the card has a calibration solution set)
+and lists the points (with card samples: every condition once per drawn card,
+:mod:`workbench.impact.samples`); ``run_study`` runs them on
 :func:`workbench.executors.run_points` (checkpointed in ``OUT/checkpoint.jsonl``: a rerun resumes,
 repeating no finished condition), then writes the comparison (:mod:`.compare`) and re-runs the worst
 condition with a Rerun recording.
@@ -25,6 +27,7 @@ from workbench.drop.setup import DropError
 from workbench.impact.condition import Condition, drop_config
 from workbench.impact.parts import build_part
 from workbench.impact.placement import MissError, place
+from workbench.impact.samples import CardSample, sample_cards
 from workbench.impact.spec import ImpactError, ImpactStudy, PartSpec, PotSpec, SimulationSpec
 
 CHECKPOINT = "checkpoint.jsonl"
@@ -32,7 +35,8 @@ CHECKPOINT = "checkpoint.jsonl"
 
 @dataclass
 class Plan:
-    """A checked study: ``points`` (JSON-able, one per condition run), the resolved cards, the folder."""
+    """A checked study: ``points`` (JSON-able, one per condition run), the resolved cards, the folder,
+    and the card samples (empty without ``pot.card_samples``)."""
 
     study: ImpactStudy
     out: Path
@@ -40,6 +44,7 @@ class Plan:
     pot_card: MaterialCard
     part_cards: dict[str, MaterialCard]
     notes: list[str] = field(default_factory=list)
+    card_samples: list[CardSample] = field(default_factory=list)
 
 
 def conditions(study: ImpactStudy) -> list[Condition]:
@@ -97,26 +102,48 @@ def condition_file(out: Path, index: int, cond: Condition) -> Path:
     return out / "conditions" / cond.part / f"{index:04d}.h5"
 
 
-def plan_study(study: ImpactStudy, out: str | os.PathLike, library: Library | None = None) -> Plan:
-    """Check the whole study and list its points; raises ImpactError before anything runs."""
+def plan_study(
+    study: ImpactStudy,
+    out: str | os.PathLike,
+    library: Library | None = None,
+    pot_card: MaterialCard | None = None,
+) -> Plan:
+    """Check the whole study and list its points; raises ImpactError before anything runs.
+
+    ``pot_card``: the pot's card itself (a calibration's output), instead of resolving ``pot.card``."""
     library = library or Library()
-    pot_card = _card(library, study.pot.card, "pot.card")
+    pot_card = pot_card if pot_card is not None else _card(library, study.pot.card, "pot.card")
     part_cards = {p.name: _card(library, p.card, f"parts.{p.name}.card") for p in study.parts}
+    samples = (
+        sample_cards(pot_card, study.pot.card_samples, study.pot.seed)
+        if study.pot.card_samples is not None
+        else []
+    )
     conds = conditions(study)
     if not conds:
         raise ImpactError("conditions: the condition grid has no points")
     notes: list[str] = []
     parts = {}
     for spec in study.parts:
-        try:  # the drop's checks: interactions, particle model, radii, time step
-            rd = resolve(
-                drop_config(study.pot, study.simulation, part_cards[spec.name], conds[0], pot_card), library
-            )
-        except DropError as err:
-            raise ImpactError(f"parts.{spec.name}: {err}") from None
+        for card in [pot_card, *(s.card for s in samples)]:
+            try:  # the drop's checks: interactions, particle model, radii, time step
+                rd = resolve(
+                    drop_config(study.pot, study.simulation, part_cards[spec.name], conds[0], card), library
+                )
+            except DropError as err:
+                which = "" if card is pot_card else f" (card sample of {pot_card.ref})"
+                raise ImpactError(f"parts.{spec.name}{which}: {err}") from None
         parts[spec.name] = build_part(spec)
     radius = rd.particle_radius
     notes.extend(_notes(study, pot_card, radius))
+    if samples:
+        sol = pot_card.calibration.extra["solution_set"]
+        notes.append(
+            f"pot: every condition runs on {len(samples)} cards drawn (seed {study.pot.seed}) from "
+            f"{pot_card.ref}'s calibration solution set ({sol.get('model', '?')}, factors "
+            f"{', '.join(sol['factors'])}; entries {', '.join(str(s.index) for s in samples)} of "
+            f"{len(sol['samples'])}), each an unreleased {samples[0].card.ref} with its own content hash"
+        )
     checked = set()
     proxy = _pot_proxy(pot_card)
     for cond in conds:
@@ -134,7 +161,7 @@ def plan_study(study: ImpactStudy, out: str | os.PathLike, library: Library | No
         _check_aim(parts[cond.part], cond, proxy, study.pot, study.simulation, radius)
     out = _check_output(Path(out))
     base = {
-        "pot": study.pot.model_dump(mode="json"),
+        "pot": study.pot.model_dump(mode="json", exclude={"card_samples"}),
         "simulation": study.simulation.model_dump(mode="json"),
         "cards": {"pot": pot_card.to_dict()},
     }
@@ -147,17 +174,20 @@ def plan_study(study: ImpactStudy, out: str | os.PathLike, library: Library | No
         for p in study.parts
     }
     points = []
-    for index, cond in enumerate(conds):
-        points.append(
-            {
-                **base,
-                **per_part[cond.part],
-                "condition": asdict(cond),
-                "index": index,
-                "out": str(condition_file(out.resolve(), index, cond)),
-            }
-        )
-    return Plan(study, out, points, pot_card, part_cards, notes)
+    runs = [(cond, s) for cond in conds for s in samples] if samples else [(cond, None) for cond in conds]
+    for index, (cond, sample) in enumerate(runs):
+        point = {
+            **base,
+            **per_part[cond.part],
+            "condition": asdict(cond),
+            "index": index,
+            "out": str(condition_file(out.resolve(), index, cond)),
+        }
+        if sample is not None:
+            point["cards"] = {"pot": sample.card.to_dict()}
+            point["card_sample"] = sample.record()
+        points.append(point)
+    return Plan(study, out, points, pot_card, part_cards, notes, samples)
 
 
 def _notes(study: ImpactStudy, pot_card: MaterialCard, radius: float) -> list[str]:
@@ -229,7 +259,7 @@ def condition_point(point: dict) -> dict:
     out = Path(point["out"])
     out.parent.mkdir(parents=True, exist_ok=True)
     spec_json = {"study": "impact", "point": {k: v for k, v in point.items() if k != "cards"}}
-    summary, _ = run_condition(pc, out=out, spec_json=spec_json)
+    summary, _ = run_condition(pc, out=out, spec_json=spec_json, card_sample=point.get("card_sample"))
     summary["result_file"] = str(out)
     summary["index"] = point["index"]
     return summary
@@ -237,15 +267,22 @@ def condition_point(point: dict) -> dict:
 
 @dataclass
 class StudyResult:
-    """``rows``: one summary per condition run (grid order); ``ranking``: per part, best first;
-    ``files``: what was written (name -> path); ``worst``: the worst row by the ranking metric;
-    ``notes``: choices a reader of the results should know."""
+    """``rows``: one summary per condition run (grid order; with card samples, each condition once
+    per card); ``ranking``: per part, best first; ``files``: what was written (name -> path);
+    ``worst``: the worst row by the ranking metric; ``notes``: choices a reader of the results should
+    know; ``uncertainty``: per part, ``uncertainty`` -> metric -> ``mean``, ``low``, ``high``
+    (:func:`workbench.impact.compare.uncertainty`); ``ranking_confidence``: how often the first part
+    beats the second (:func:`workbench.impact.compare.ranking_confidence`, None with one part);
+    ``card_samples``: the drawn cards (index, ref, hash, values)."""
 
     rows: list[dict]
     ranking: list[dict]
     files: dict[str, Path]
     worst: dict | None
     notes: list[str] = field(default_factory=list)
+    uncertainty: dict = field(default_factory=dict)
+    ranking_confidence: dict | None = None
+    card_samples: list[dict] = field(default_factory=list)
 
 
 def run_study(
@@ -257,12 +294,15 @@ def run_study(
     library: Library | None = None,
     record_worst: bool | None = None,
     console=None,
+    pot_card: MaterialCard | None = None,
 ) -> StudyResult:
-    """Plan (all checks first), run every condition, compare, record the worst case. See the module doc."""
+    """Plan (all checks first), run every condition, compare, record the worst case. See the module doc.
+
+    ``pot_card``: the pot's card itself (e.g. a calibration's output) instead of ``pot.card``."""
     from workbench.executors import run_points
     from workbench.impact import compare
 
-    plan = plan_study(study, out, library)
+    plan = plan_study(study, out, library, pot_card=pot_card)
     rows = run_points(
         condition_point,
         plan.points,
@@ -273,7 +313,9 @@ def run_study(
         label=f"impact {study.study.name}",
     )
     ranking = compare.rank(rows, study.study.rank_by, study.study.rank_order)
-    files = compare.write_outputs(plan, rows, ranking)
+    spread = compare.uncertainty(rows)
+    confidence = compare.ranking_confidence(rows, ranking)
+    files = compare.write_outputs(plan, rows, ranking, spread, confidence)
     worst = compare.worst_row(rows, study.study.rank_by, study.study.rank_order)
     record = study.study.record_worst if record_worst is None else record_worst
     if record and worst is not None:
@@ -284,9 +326,10 @@ def run_study(
                 f"the recorded worst case gave {metric} = {again[metric]:.6g}, the study run "
                 f"{worst[metric]:.6g} (a re-run on {study.simulation.device} differs by round-off)"
             )
-    compare.write_summary(plan, rows, ranking, worst, files)
+    compare.write_summary(plan, rows, ranking, worst, files, spread, confidence)
     files["summary"] = plan.out / "study.json"
-    return StudyResult(rows, ranking, files, worst, plan.notes)
+    samples = [s.summary() for s in plan.card_samples]
+    return StudyResult(rows, ranking, files, worst, plan.notes, spread, confidence, samples)
 
 
 def record_condition(plan: Plan, index: int, rrd: Path) -> tuple[Path, dict]:
@@ -299,13 +342,14 @@ def record_condition(plan: Plan, index: int, rrd: Path) -> tuple[Path, dict]:
     point = plan.points[index]
     cond = condition_of(point)
     spec = next(p for p in plan.study.parts if p.name == cond.part)
+    pot_card = MaterialCard.from_dict(point["cards"]["pot"]) if "card_sample" in point else plan.pot_card
     pc = prepare(
         spec,
         plan.study.pot,
         plan.study.simulation,
         cond,
-        pot_card=plan.pot_card,
+        pot_card=pot_card,
         part_card=plan.part_cards[cond.part],
     )
-    summary, _ = run_condition(pc, rrd=rrd)
+    summary, _ = run_condition(pc, rrd=rrd, card_sample=point.get("card_sample"))
     return rrd, summary
