@@ -22,10 +22,12 @@ grid is three subsets (``grid_points``):
 Every point is one drop (``workbench.drop.study.run_replicate``, the card's other parameters: pot-steel
 static friction 0.790, pot-pot restitution 0.325). Results are checkpointed per point (a JSON-lines
 file next to --out; delete it to recompute) so a killed run resumes, then written atomically to --out
-(.csv: one flat row per point; .json: rows plus the run's metadata) and printed as markdown tables.
-Each row holds every key of the summary's ``peak_force_N`` and every ``*_phases_N`` dict, so new
-measurement models show up without changes here. Wall times are per drop, with ``workers`` drops at a
-time on the machine: compare them within one run only.
+(.csv: one flat row per point; .json: the rows with each drop's notes and plate-force trace, and the
+run's metadata) and printed as markdown tables. Each row holds every key of the summary's
+``peak_force_N`` and every ``*_phases_N`` dict, so new measurement models show up without changes
+here; ``pulse_figures`` adds the force over the first millisecond of touch and after it, and a load
+duration that loose or bouncing bottom particles do not distort. Wall times are per drop, with
+``workers`` drops at a time on the machine: compare them within one run only.
 """
 
 from __future__ import annotations
@@ -123,6 +125,49 @@ def bond_connectivity(count: int, pairs) -> tuple[int, int]:
     return int((degree == 0).sum()), int(count - largest)
 
 
+#: the first-touch window of ``pulse_figures``, s: a lone 1 mm sphere's Hertz impact on the plate lasts
+#: ~0.15 ms at 2.62 m/s, the pot's pulse ~10-20 ms
+FIRST_TOUCH_S = 1e-3
+#: ``load_duration_s`` counts outputs whose plate force exceeds this fraction of the largest one
+LOAD_FRACTION = 0.1
+
+
+def pulse_figures(arrays: dict) -> dict:
+    """Figures of the plate-force pulse that the summary does not give, and the force trace.
+
+    ``first_touch_peak_N`` / ``later_peak_N``: the largest force over every step within / after
+    FIRST_TOUCH_S of the first touch (separates the bottom layer's own impact from the body's pulse);
+    ``load_duration_s``: first to last output with a plate force above LOAD_FRACTION of its largest
+    (unlike the summary's contact duration, not cut by a layer bouncing off for an output, nor stretched
+    by loose particles lying on the plate); ``trace``: time s, output force N, peak force N per output.
+    """
+    import numpy as np
+
+    t = np.asarray(arrays["time"], dtype=np.float64)
+    force = np.asarray(arrays["normal_force"], dtype=np.float64)
+    peak = np.asarray(arrays["peak_normal_force"], dtype=np.float64)
+    hits = np.flatnonzero(peak > 0.0)
+    if hits.size == 0:
+        return {
+            "first_touch_s": None,
+            "first_touch_peak_N": None,
+            "later_peak_N": None,
+            "load_duration_s": None,
+            "trace": None,
+        }
+    t0 = t[hits[0] - 1] if hits[0] > 0 else t[0]  # the touch happened in the interval ending at hits[0]
+    early = (t > t0) & (t <= t0 + FIRST_TOUCH_S + 1e-12)
+    late = t > t0 + FIRST_TOUCH_S + 1e-12
+    loaded = np.flatnonzero(force > LOAD_FRACTION * force.max()) if force.max() > 0 else np.array([], int)
+    return {
+        "first_touch_s": float(t0),
+        "first_touch_peak_N": float(peak[early].max()) if early.any() else None,
+        "later_peak_N": float(peak[late].max()) if late.any() else None,
+        "load_duration_s": float(t[loaded[-1]] - t[loaded[0]]) if loaded.size else None,
+        "trace": {"time_s": t.tolist(), "force_N": force.tolist(), "peak_N": peak.tolist()},
+    }
+
+
 def run_point(point: dict) -> dict:
     """One drop; returns JSON-able figures (SI except the point's mm), or status 'unstable' / 'bad_input'."""
     from workbench.devices import quiet_warp
@@ -140,7 +185,7 @@ def run_point(point: dict) -> dict:
         particles = pot_particles(rd, point["seed"])  # the same packing run_replicate builds (deterministic)
         pack_s = time.perf_counter() - t_pack
         unbonded, detached = bond_connectivity(len(particles.radius), particles.bond_pairs)
-        summary, _, _ = run_replicate(rd, seed=point["seed"], progress=False)
+        summary, arrays, _ = run_replicate(rd, seed=point["seed"], progress=False)
     except SimulationUnstable as err:
         return {"status": "unstable", "message": str(err), "wall_time_s": time.perf_counter() - t0}
     except DropError as err:
@@ -168,6 +213,7 @@ def run_point(point: dict) -> dict:
         "pack_s": pack_s,
         "wall_time_s": summary["wall_time_s"],
         "notes": summary.get("notes", []),
+        **pulse_figures(arrays),
     }
 
 
@@ -198,7 +244,11 @@ def flat_row(point: dict, groups: list[str], result: dict) -> dict:
         for stat, value in stats.items():
             row[f"{stem}_{stat}_N"] = value
     for key in (
+        "first_touch_peak_N",
+        "later_peak_N",
         "contact_duration_s",
+        "load_duration_s",
+        "first_touch_s",
         "bonds_broken_fraction",
         "rebound_height_m",
         "impulse_Ns",
@@ -259,11 +309,12 @@ def markdown_tables(rows: list[dict]) -> str:
         "detached",
         *[m[:-2] + " N" for m in models],
         "contact ms",
+        "load ms",
         "wall s",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
-        contact = row.get("contact_duration_s")
+        contact, load = row.get("contact_duration_s"), row.get("load_duration_s")
         cells = [
             _fmt(row["rc_ratio"]),
             row["packing"],
@@ -276,6 +327,7 @@ def markdown_tables(rows: list[dict]) -> str:
             _fmt(row.get("detached_count")),
             *[_fmt(row.get(m)) for m in models],
             _fmt(None if contact is None else contact * 1e3, 1),
+            _fmt(None if load is None else load * 1e3, 1),
             _fmt(row.get("wall_time_s"), 0),
         ]
         if row.get("status") != "ok":
@@ -409,11 +461,11 @@ def main(argv=None) -> int:
             "target_N": TARGET_N,
             "subsets": list(subsets),
             "wall_s": wall,
-            "notes": {
-                json.dumps(p, sort_keys=True): r.get("notes") for p, r in zip(points, results, strict=True)
-            },
         }
-        atomic_write(args.out, json.dumps({"meta": meta, "rows": rows}, indent=1))
+        for row, result in zip(rows, results, strict=True):  # per drop, JSON only
+            row["notes"] = result.get("notes")
+            row["trace"] = result.get("trace")
+        atomic_write(args.out, json.dumps({"meta": meta, "rows": rows}))
     print(markdown_tables(rows))
     print(
         f"\n{len(rows)} drops in {wall:.0f} s wall ({args.workers} workers); written to {args.out}",
