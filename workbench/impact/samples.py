@@ -1,10 +1,11 @@
 """Card samples: the pot's calibration uncertainty carried into an impact study.
 
 A calibration answers with a set of equally good settings, not one point: the card's evidence holds a
-sample of them, ``calibration.extra["solution_set"]`` (docs/interfaces.md, impact study). :func:`sample_cards` draws N of those settings (without replacement, ``numpy`` generator seeded
-with the study's ``pot.seed``) and derives one card per setting: the same name, the next patch version
-(an unreleased version: the card is never added to a library), the setting's values on every card path
-of each factor, the note "calibration sample k of N". Each derived card has its own content hash; the
+sample of them, ``calibration.extra["solution_set"]`` (docs/interfaces.md, impact study).
+:func:`sample_cards` draws N of those settings (without replacement, ``numpy`` generator seeded with
+the study's ``pot.seed``) and derives one card per setting: the same name, the next patch version (an
+unreleased version: the card is never added to a library), the setting's values on every card path of
+each factor, the note "calibration sample k of N". Each derived card has its own content hash; the
 study runs every condition on every one of them and records which (index in the solution set, hash,
 values) in the rows, the comparison and each condition's HDF5 attributes.
 """
