@@ -1,9 +1,12 @@
 """The calibrated card: derived from the base card with every factor's value, and its evidence.
 
 Written to the library only when verification passed. The new version (``plan.new_version``) holds
-the final verification's values (the chosen factors, the others at their centres) and calibration
-evidence: the plan, every design and response, the screening analysis, the fitted model, the
-optimum with its solution set, the refinement (if any) and the verification runs.
+the final verification's values and calibration evidence. The DOE route: the chosen factors (the
+others at their centres), every design and response, the screening analysis, the fitted response
+surface, the optimum with its solution set, the refinement (if any) and the verification runs. The
+surrogate route: every run, the Gaussian process (kernel, length scales) and every verification.
+Both: ``extra["solution_set"]`` (settings predicted within tolerance, when the route's last design
+stage handed one on) and ``extra["seed_spread"]`` (the final verification's packing scatter).
 """
 
 from __future__ import annotations
@@ -11,34 +14,41 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from workbench.calibration.files import clean
 from workbench.calibration.stages.base import Context
 
-__all__ = ["evidence", "particle_model_changes", "write_card"]
+__all__ = ["evidence", "particle_model_changes", "seed_spread", "write_card"]
 
 
 def evidence(ctx: Context, summary: dict) -> dict:
-    """The card's calibration evidence (``materials`` ``CalibrationEvidence``) from the run's summary."""
-    plan = ctx.plan
+    """The card's calibration evidence (``materials`` ``CalibrationEvidence``) from the run's summary.
+
+    Either route: ``extra`` holds the plan, the base card, the final values, the ``solution_set`` of
+    whichever stage handed one on (``stages[...]["solution_set"]``) and the ``seed_spread`` of the
+    final verification runs.
+    """
     stages = summary["stages"]
-    responses = []
-    for stage in ("bracket", "screening", "path", "rsm"):
-        for row in stages.get(stage, {}).get("runs", []):
-            responses.append({"stage": stage, **row})
-    for row in stages.get("refine", {}).get("iterations", [])[1:]:
-        responses.append({"stage": "refine", **row})
     verification = stages.get("verify_refined") or stages["verify"]
-    chosen = stages["path"]["factors"]
-    kinds = [plan.stages.screening.design, plan.stages.path.method, plan.stages.rsm.design]
+    route = _surrogate_evidence if "surrogate" in stages else _doe_evidence
+    ev = route(ctx, stages, verification)
+    chosen = ev["chosen"]
+    plan = ctx.plan
+    extra = {
+        "plan": plan.model_dump(mode="json"),
+        "base_card": {"ref": ctx.card.ref, "content_hash": ctx.card.content_hash},
+        **ev["extra"],
+        "final_values": verification["values"],
+        "tolerance_pct": ctx.tolerance_pct,
+        "seed_spread": seed_spread(verification),
+    }
+    sets = [d["solution_set"] for d in stages.values() if isinstance(d, dict) and "solution_set" in d]
+    if sets:
+        extra["solution_set"] = sets[-1]
     return clean(
         {
-            "method": (
-                f"{plan.stages.screening.design} screening of {len(ctx.names)} factors, "
-                f"{plan.stages.path.method} path and {plan.stages.rsm.design} response surface on "
-                f"{', '.join(chosen)}, desirability to {ctx.target:g} N ({ctx.measurement_model}), "
-                f"{len(verification['runs'])} verification runs"
-                + (", after a secant refinement" if "verify_refined" in stages else "")
-            ),
+            "method": ev["method"],
             "factors": [
                 {
                     "path": f.path,
@@ -51,14 +61,9 @@ def evidence(ctx: Context, summary: dict) -> dict:
                 }
                 for f in plan.factors
             ],
-            "design": {
-                "kind": "+".join(kinds),
-                "screening": stages["screening"]["design"],
-                "path": {k: stages["path"][k] for k in ("method", "factors", "step_real")},
-                "rsm": stages["rsm"]["design"],
-            },
-            "responses": responses,
-            "fitted_model": stages["rsm"]["model"],
+            "design": ev["design"],
+            "responses": ev["responses"],
+            "fitted_model": ev["fitted_model"],
             "measurement_model": ctx.measurement_model,
             "target": ctx.target,
             "verification_runs": [
@@ -71,18 +76,92 @@ def evidence(ctx: Context, summary: dict) -> dict:
             ],
             "produced_by": "workbench calibrate",
             "notes": plan.note,
-            "extra": {
-                "plan": plan.model_dump(mode="json"),
-                "base_card": {"ref": ctx.card.ref, "content_hash": ctx.card.content_hash},
-                "screening_analysis": stages["screening"]["analysis"],
-                "selection": stages["screening"]["selection"],
-                "optimum": stages["optimise"]["optimum"],
-                "refinement": stages.get("refine"),
-                "final_values": verification["values"],
-                "tolerance_pct": ctx.tolerance_pct,
-            },
+            "extra": extra,
         }
     )
+
+
+def seed_spread(verification: dict) -> dict:
+    """The spread between the packing seeds of a verification: seeds, forces N, mean and sd N."""
+    forces = [r["response_N"] for r in verification["runs"]]
+    return {
+        "seeds": [r["seed"] for r in verification["runs"]],
+        "responses_N": forces,
+        "mean_N": float(np.mean(forces)),
+        "sd_N": float(np.std(forces, ddof=1)) if len(forces) > 1 else None,
+    }
+
+
+def _doe_evidence(ctx: Context, stages: dict, verification: dict) -> dict:
+    plan = ctx.plan
+    responses = []
+    for stage in ("bracket", "screening", "path", "rsm"):
+        for row in stages.get(stage, {}).get("runs", []):
+            responses.append({"stage": stage, **row})
+    for row in stages.get("refine", {}).get("iterations", [])[1:]:
+        responses.append({"stage": "refine", **row})
+    chosen = stages["path"]["factors"]
+    kinds = [plan.stages.screening.design, plan.stages.path.method, plan.stages.rsm.design]
+    return {
+        "method": (
+            f"{plan.stages.screening.design} screening of {len(ctx.names)} factors, "
+            f"{plan.stages.path.method} path and {plan.stages.rsm.design} response surface on "
+            f"{', '.join(chosen)}, desirability to {ctx.target:g} N ({ctx.measurement_model}), "
+            f"{len(verification['runs'])} verification runs"
+            + (", after a secant refinement" if "verify_refined" in stages else "")
+        ),
+        "chosen": chosen,
+        "design": {
+            "kind": "+".join(kinds),
+            "screening": stages["screening"]["design"],
+            "path": {k: stages["path"][k] for k in ("method", "factors", "step_real")},
+            "rsm": stages["rsm"]["design"],
+        },
+        "responses": responses,
+        "fitted_model": stages["rsm"]["model"],
+        "extra": {
+            "screening_analysis": stages["screening"]["analysis"],
+            "selection": stages["screening"]["selection"],
+            "optimum": stages["optimise"]["optimum"],
+            "refinement": stages.get("refine"),
+        },
+    }
+
+
+def _surrogate_evidence(ctx: Context, stages: dict, verification: dict) -> dict:
+    sur = stages["surrogate"]
+    design = sur["design"]
+    last = len(sur["verifications"])
+    responses = []
+    for stage in ("bracket", "screening"):
+        for row in stages.get(stage, {}).get("runs", []):
+            responses.append({"stage": stage, **row})
+    for row in sur["runs"]:  # every run but the final verification's (those are verification_runs)
+        if not (row["kind"] == "verification" and row["round"] == last):
+            responses.append({"stage": "surrogate", **row})
+    extra: dict = {"surrogate": {k: sur[k] for k in ("rounds", "verifications", "simulations_in_all")}}
+    if "screening" in stages:
+        extra["screening_analysis"] = stages["screening"]["analysis"]
+    return {
+        "chosen": ctx.names,  # the Gaussian process varies every factor
+        "method": (
+            ("plackett_burman screening, then " if "screening" in stages else "")
+            + f"{design['kind']} start of {design['start_points']} runs over {len(ctx.names)} factors, "
+            f"Gaussian process ({design['kernel']}, one length scale per factor) and batches of "
+            f"{design['batch_size']} points most likely within {ctx.tolerance_pct:g} % of {ctx.target:g} N "
+            f"({ctx.measurement_model}), {last} verification(s) of {len(verification['runs'])} runs, "
+            f"{sur['simulations_in_all']} simulations in all"
+        ),
+        "design": {
+            **design,
+            "kind": f"{design['kind']}+gaussian_process",
+            "start_design": design["kind"],
+            **({"screening": stages["screening"]["design"]} if "screening" in stages else {}),
+        },
+        "responses": responses,
+        "fitted_model": sur["model"],
+        "extra": extra,
+    }
 
 
 def particle_model_changes(card, drop: dict[str, Any]) -> dict[str, float]:

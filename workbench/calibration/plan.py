@@ -11,6 +11,7 @@ new_version = "1.1.0"                    # version of the calibrated card that i
 significance = 0.05                      # alpha of the screening and response-surface tests
 replicates = 1                           # simulations per design point (packing seeds seed, seed+1, ...)
 seed = 0
+method = "doe"                           # "doe" | "surrogate": the route (see below)
 
 [target]                                 # both default to the card's target
 value_N = 11.78                          # N
@@ -34,7 +35,14 @@ high = 0.85
 [stages.optimise]                        # desirability to the target
 [stages.verify]                          # n runs at the chosen point
 [stages.refine]                          # secant search on the strongest factor if verification misses
+[stages.surrogate]                       # method = "surrogate": Latin hypercube + Gaussian process
 ```
+
+``method`` picks the route (``workbench calibrate --method`` overrides it): ``"doe"`` (default, the
+paper's: bracket, screening, path, rsm, optimise, verify, refine) or ``"surrogate"`` (bracket,
+optionally screening, then the ``surrogate`` stage: a space-filling start, a Gaussian process and
+batches of points where the target is most likely met, verified after each batch). Each stage says
+which routes it belongs to (``Stage.routes``); only those stages run and check the plan.
 
 Each ``[stages.<name>]`` table is validated by that stage's settings model, defined next to the stage
 in ``workbench.calibration.stages.<module>`` (re-exported here: ``ScreeningStage``, ``PathStage``, ...);
@@ -71,9 +79,11 @@ from workbench.calibration.stages.path import PathStage
 from workbench.calibration.stages.refine import RefineStage
 from workbench.calibration.stages.rsm import RsmStage, quadratic_terms, rsm_runs
 from workbench.calibration.stages.screening import ScreeningStage
+from workbench.calibration.stages.surrogate import SurrogateStage
 from workbench.calibration.stages.verify import VerifyStage
 
 __all__ = [
+    "METHODS",
     "STAGES",
     "CalibrationPlan",
     "Factor",
@@ -84,6 +94,7 @@ __all__ = [
     "RsmStage",
     "ScreeningStage",
     "Stages",
+    "SurrogateStage",
     "VerifyStage",
     "example_names",
     "example_path",
@@ -94,6 +105,9 @@ __all__ = [
 
 #: the stages in the order they run (workbench.calibration.stages.STAGES)
 STAGES: tuple[str, ...] = tuple(_REGISTRY)
+
+#: the calibration routes (``plan.method``)
+METHODS: tuple[str, ...] = ("doe", "surrogate")
 
 _FACTOR_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
@@ -181,6 +195,9 @@ class CalibrationPlan(_Strict):
     significance: float = Field(default=0.05, gt=0, lt=0.5)
     replicates: int = Field(default=1, ge=1, le=20)
     seed: int = Field(default=0, ge=0)
+    method: Literal["doe", "surrogate"] = Field(
+        default="doe", description="the route: 'doe' (the paper's designs) or 'surrogate' (Gaussian process)"
+    )
     target: Target = Field(default_factory=Target)
     drop: dict[str, Any] = Field(default_factory=dict)
     factors: list[Factor] = Field(min_length=1)
@@ -220,11 +237,15 @@ class CalibrationPlan(_Strict):
                 if p in paths:
                     raise ValueError(f"@factors[{i}].path: {p!r} is already varied by factor {paths[p]}")
                 paths[p] = f.name
-        for stage in _REGISTRY.values():
+        for stage in self.route():
             stage.check_plan(self)
         return self
 
     # -------------------------------------------------------------------------------- helpers
+
+    def route(self) -> list:
+        """The stage classes of this plan's route (``method``), in the order they run."""
+        return [cls for cls in _REGISTRY.values() if cls.on_route(self)]
 
     def factor(self, name: str) -> Factor:
         for f in self.factors:
@@ -276,8 +297,10 @@ def parse_plan(data: dict[str, Any], source: str | None = None) -> CalibrationPl
         raise PlanError(_problems(err), source) from None
 
 
-def load_plan(path: Path | str) -> CalibrationPlan:
-    """Read and validate a TOML plan file (the factor paths are checked later, against the card)."""
+def load_plan(path: Path | str, method: str | None = None) -> CalibrationPlan:
+    """Read and validate a TOML plan file (the factor paths are checked later, against the card).
+
+    ``method``: the route, replacing the file's ``method`` (``workbench calibrate --method``)."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -287,6 +310,8 @@ def load_plan(path: Path | str) -> CalibrationPlan:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise PlanError(f"not valid TOML: {exc}", str(path)) from None
+    if method is not None:
+        data["method"] = method
     return parse_plan(data, str(path))
 
 

@@ -13,7 +13,8 @@ calibration rerun with the same command resumes, losing and repeating no simulat
 (``workbench.calibration.checkpoints``).
 
 The stages (``workbench.calibration.stages``, one module each, run in the order of its ``STAGES``
-table; each writes ``OUT/<stage>.csv`` with one row per design run and ``OUT/<stage>.json``):
+table, those of the plan's route (``plan.method``); each writes ``OUT/<stage>.csv`` with one row
+per design run and ``OUT/<stage>.json``). The ``"doe"`` route (the paper's, after the bracket):
 
 1. ``screening``: Plackett-Burman (+ centre points) over every factor; the significant factors go on.
 2. ``path``: equal-step or steepest-ascent path over the chosen factors; the point closest to the
@@ -26,6 +27,12 @@ table; each writes ``OUT/<stage>.csv`` with one row per design run and ``OUT/<st
    every single run does (``all_runs_within_tolerance``) and gives each run's error in percent.
 6. ``refine`` (only when verification misses and the plan enables it): a secant search with real
    simulations; the best iterate's runs are the new verification (``verify_refined``).
+
+The ``"surrogate"`` route: the bracket, the screening only when ``[stages.surrogate] screening =
+true``, then ``surrogate`` (``workbench.calibration.stages.surrogate``): a space-filling start, a
+Gaussian process, batches of ``workers`` points where the target is most likely met, a verification
+after each batch, until one passes or ``max_simulations`` is spent; its last verification is the
+summary's ``verify`` entry. ``Context.workers`` tells the stages the pool's size.
 
 The new card version (``plan.new_version``) is written to the library only when verification passed
 (``workbench.calibration.newcard``). A miss is reported in the summary (``verification.passed =
@@ -114,8 +121,10 @@ class CalibrationRunner:
 
     def run(self, stop_after: str | None = None) -> dict:
         """Run the stages (up to ``stop_after``), write the summary, the card and the report."""
-        if stop_after is not None and stop_after not in STAGES:
-            raise PlanError([("stage", f"{stop_after!r} is not a stage; choose from {', '.join(STAGES)}")])
+        order = [cls.name for cls in self.plan.route()]
+        if stop_after is not None and stop_after not in order:
+            where = (f"not on the {self.plan.method} route" if stop_after in STAGES else "not a stage")
+            raise PlanError([("stage", f"{stop_after!r} is {where}; choose from {', '.join(order)}")])
         self.out.mkdir(parents=True, exist_ok=True)
         if self.plan_text is not None:
             atomic_write(self.out / "plan.toml", self.plan_text)
@@ -123,7 +132,7 @@ class CalibrationRunner:
         t_start = time.perf_counter()
         runs = CheckpointedRuns(self.out, self.fn, self.context, pool=self.pool, progress=self.progress)
         ctx = Context(self.plan, self.card, self.target, self.measurement_model, self.tolerance_pct,
-                      self.out, simulate=runs)
+                      self.out, simulate=runs, workers=self.pool.workers if self.pool is not None else 1)
         stages: dict[str, Any] = {}
         summary: dict[str, Any] = {
             "plan": self.plan.name,
@@ -134,9 +143,9 @@ class CalibrationRunner:
                 "measurement_model": self.measurement_model,
                 "tolerance_pct": self.tolerance_pct,
             },
+            "method": self.plan.method,
             "stages": stages,
         }
-        order = list(STAGES)
         last = order.index(stop_after) if stop_after else len(order) - 1
         done, ran, stopped = Handovers(), [], None
         for name in order[: last + 1]:
@@ -174,6 +183,8 @@ class CalibrationRunner:
                 summary["selected_factors"] = stages["path"]["factors"]
             if "screening" in stages:
                 summary["significant_factors"] = stages["screening"]["selection"]["significant"]
+            surrogate = stages.get("surrogate")
+            verifications = surrogate["verifications"] if surrogate else [stages["verify"]]
             summary["verification"] = {
                 "values": final["values"],
                 "runs": final["runs"],
@@ -183,8 +194,10 @@ class CalibrationRunner:
                 "passed": final["passed"],
                 "all_runs_within_tolerance": final["all_runs_within_tolerance"],
                 "refined": "verify_refined" in stages,
-                "first_verification_passed": stages["verify"]["passed"],
+                "first_verification_passed": verifications[0]["passed"],
             }
+            if "surrogate" in stages:
+                summary["verification"]["verifications"] = len(verifications)
         summary["card"] = None
         if stop is not None:
             summary["message"] = stop
@@ -196,6 +209,8 @@ class CalibrationRunner:
 
     def _miss_message(self, summary: dict) -> str:
         stages = summary["stages"]
+        if "surrogate" in stages:
+            return stages["surrogate"]["message"] + "; no card was written"
         errors = ", ".join(f"{e:+.2f}" for e in summary["verification"]["relative_error_pct"])
         design = [r["response_N"] for name, data in stages.items() if name not in ("verify", "verify_refined")
                   for r in data.get("runs", [])]

@@ -18,7 +18,8 @@ def summary_text(summary: dict) -> str:
     lines = [
         f"Plan {summary['plan']!r} on card {summary['base_card']}: target {target['value_N']:g} N "
         f"({target['measurement_model']}), tolerance {target['tolerance_pct']:g} %. "
-        f"{summary['simulations']} simulations."
+        f"{summary['simulations']} simulations"
+        + (" on the surrogate route (Gaussian process)." if summary.get("method") == "surrogate" else ".")
     ]
     ver = summary.get("verification")
     if ver is not None:
@@ -28,6 +29,7 @@ def summary_text(summary: dict) -> str:
             f"({ver['mean_relative_error_pct']:+.3f} %), runs "
             + ", ".join(f"{e:+.3f} %" for e in ver["relative_error_pct"])
             + (" (after refinement)" if ver["refined"] else "")
+            + (f" (verification {ver['verifications']} of the surrogate)" if "verifications" in ver else "")
         )
     if summary.get("message"):
         lines.append(summary["message"])

@@ -1,8 +1,12 @@
 """`workbench calibrate`: run a calibration plan end to end and write the calibrated card.
 
-    workbench calibrate PLAN.toml [--out DIR] [--stage NAME] [--workers N | --scheduler ADDRESS]
-                        [--library DIR] [--device cpu|cuda:0] [--json]
+    workbench calibrate PLAN.toml [--method doe|surrogate] [--out DIR] [--stage NAME]
+                        [--workers N | --scheduler ADDRESS] [--library DIR] [--device cpu|cuda:0] [--json]
     workbench calibrate --example paper [--out DIR] ...
+
+``--method`` picks the route, replacing the plan's ``method``: ``doe`` (the paper's designs) or
+``surrogate`` (a Gaussian process on a space-filling start, batches of ``--workers`` points, a
+verification after each; ``[stages.surrogate]`` in the plan).
 
 Running the same command again after a crash or Ctrl-C resumes from the checkpoints in
 ``DIR/checkpoints``: finished simulations are neither lost nor repeated. ``--stage NAME`` stops after
@@ -26,7 +30,7 @@ from pathlib import Path
 
 import click
 
-from workbench.calibration.plan import STAGES
+from workbench.calibration.plan import METHODS, STAGES
 from workbench.devices import check_device
 
 
@@ -42,6 +46,13 @@ def _print_table(summary: dict) -> None:
     if "selected_factors" in summary:
         console.print(f"significant in screening: {summary['significant_factors']}; "
                       f"taken forward: {summary['selected_factors']}")
+    sur = summary["stages"].get("surrogate")
+    if sur is not None and "length_scales" in sur:
+        ordered = sorted(sur["length_scales"].items(), key=lambda kv: kv[1])
+        scales = ", ".join(f"{n} {v:.3g}" for n, v in ordered)
+        console.print(f"surrogate: {len(sur['verifications'])} verification(s), {sur['simulations']} "
+                      f"simulations of the stage; length scales (fraction of range, shortest first): "
+                      f"{scales}")
     ver = summary.get("verification")
     if ver is not None:
         table = Table(title="Verification" + (" (after refinement)" if ver["refined"] else ""))
@@ -67,6 +78,7 @@ def _print_table(summary: dict) -> None:
 @click.option("--example", help="run a shipped example plan instead of PLAN (e.g. 'paper')")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               help="output folder (default: ./calibration-<plan name>)")
+@click.option("--method", type=click.Choice(METHODS), help="the route, replacing the plan's method")
 @click.option("--stage", type=click.Choice(STAGES), help="stop after this stage")
 @click.option("--workers", type=click.IntRange(min=1), help="local worker processes (default: core count)")
 @click.option("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
@@ -75,7 +87,7 @@ def _print_table(summary: dict) -> None:
 @click.option("--device", default="cpu", show_default=True, help="Warp device: cpu or cuda:0")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
 @click.option("--quiet", is_flag=True, help="no progress display")
-def calibrate(plan, example, out_dir, stage, workers, scheduler, library, device, as_json, quiet):
+def calibrate(plan, example, method, out_dir, stage, workers, scheduler, library, device, as_json, quiet):
     """Calibrate a card against a measured drop force by the plan in PLAN (TOML)."""
     from materials import CardError, Library
     from workbench.calibration.plan import PlanError, example_path, load_plan
@@ -92,7 +104,7 @@ def calibrate(plan, example, out_dir, stage, workers, scheduler, library, device
         raise click.BadParameter(str(exc), param_hint="--device") from None
     try:
         path = example_path(example) if example else plan
-        the_plan = load_plan(path)
+        the_plan = load_plan(path, method=method)
         text = Path(path).read_text()
     except PlanError as exc:
         raise click.ClickException(str(exc)) from None

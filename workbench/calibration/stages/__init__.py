@@ -3,7 +3,9 @@
 To add a stage: a module here with a :class:`~workbench.calibration.stages.base.Stage` subclass (its
 ``name``, its settings ``Config``, ``run``), and one entry in :data:`STAGES` at the place in the
 order where it runs. The plan then accepts ``[stages.<name>]``, ``workbench calibrate --stage``
-offers it, and the runner runs it. See docs/interfaces.md (calibration runner).
+offers it, and the runner runs it, on the routes its ``routes`` (``Stage.on_route``) name: the
+plan's ``method``, ``"doe"`` (bracket, screening, path, rsm, optimise, verify, refine) or
+``"surrogate"`` (bracket, optionally screening, surrogate). See docs/interfaces.md (calibration runner).
 """
 
 from __future__ import annotations
@@ -21,11 +23,13 @@ from workbench.calibration.stages.path import TargetPath
 from workbench.calibration.stages.refine import Refine
 from workbench.calibration.stages.rsm import ResponseSurface
 from workbench.calibration.stages.screening import Screening
+from workbench.calibration.stages.surrogate import Surrogate
 from workbench.calibration.stages.verify import Verify
 
 __all__ = ["STAGES", "Context", "Handovers", "Stage", "StageConfig", "StageResult"]
 
 #: every stage, by name, in the order a calibration runs them
 STAGES: dict[str, type[Stage]] = {
-    cls.name: cls for cls in (Bracket, Screening, TargetPath, ResponseSurface, Optimise, Verify, Refine)
+    cls.name: cls
+    for cls in (Bracket, Screening, Surrogate, TargetPath, ResponseSurface, Optimise, Verify, Refine)
 }

@@ -82,6 +82,7 @@ class Context:
     runner's simulation of design rows (:class:`workbench.calibration.checkpoints.CheckpointedRuns`):
     each row (``{factor: value}``, every factor) with each of its seeds, checkpointed in
     ``OUT/checkpoints/<checkpoint>.jsonl``; per row ``{"response": mean N, "responses", "seeds"}``.
+    ``workers``: how many points the runner's pool runs side by side (the surrogate's batch size).
     """
 
     plan: CalibrationPlan
@@ -91,6 +92,7 @@ class Context:
     tolerance_pct: float
     out: Path
     simulate: Callable[[str, list[dict[str, float]], list[list[int]]], list[dict]]
+    workers: int = 1
 
     @property
     def names(self) -> list[str]:
@@ -153,11 +155,19 @@ class Stage(ABC):
 
     ``name`` is the stage's plan table (``[stages.<name>]``, validated by ``Config``), its checkpoint
     (``OUT/checkpoints/<name>.jsonl``), its files (``OUT/<name>.csv``, ``.json``) and its summary
-    entry (``summary["stages"][<name>]``).
+    entry (``summary["stages"][<name>]``). ``routes``: the calibration routes (``plan.method``:
+    ``"doe"``, ``"surrogate"``) the stage belongs to; :meth:`on_route` may refine that per plan.
     """
 
     name: ClassVar[str]
     Config: ClassVar[type[StageConfig]]
+    routes: ClassVar[tuple[str, ...]] = ("doe",)
+
+    @classmethod
+    def on_route(cls, plan: CalibrationPlan) -> bool:
+        """Whether this stage is part of the plan's route (``plan.method`` in ``routes``). A stage off
+        the route never runs, and its :meth:`check_plan` is not asked."""
+        return plan.method in cls.routes
 
     @classmethod
     def check_plan(cls, plan: CalibrationPlan) -> None:

@@ -47,6 +47,7 @@ def group_corners(k: int) -> tuple[np.ndarray, list[int], list[int]]:
 class Bracket(Stage):
     name = "bracket"
     Config = BracketStage
+    routes = ("doe", "surrogate")
 
     def applies(self, ctx: Context, done: Handovers) -> bool:
         return self.config(ctx.plan).enabled

@@ -40,6 +40,12 @@ class ScreeningStage(StageConfig):
 class Screening(Stage):
     name = "screening"
     Config = ScreeningStage
+    routes = ("doe", "surrogate")
+
+    @classmethod
+    def on_route(cls, plan) -> bool:
+        """Always on the DOE route; on the surrogate route when ``[stages.surrogate] screening = true``."""
+        return plan.method == "doe" or (plan.method == "surrogate" and plan.stages.surrogate.screening)
 
     @classmethod
     def check_plan(cls, plan) -> None:
