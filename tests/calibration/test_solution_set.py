@@ -69,6 +69,19 @@ def test_solution_set_follows_the_contract(calibrated):
     assert saved["solution_set"] == sol
 
 
+def test_the_new_card_carries_the_solution_set(calibrated):
+    summary, lib, _ = calibrated
+    card = lib.resolve(summary["card"]["ref"])
+    sol = summary["stages"]["optimise"]["solution_set"]
+    assert card.calibration.extra["solution_set"] == sol
+    # the set's factors and paths are the card's: setting a sample's values is a valid derivation
+    s = sol["samples"][0]
+    changes = {p: s["values"][n] for n in sol["factors"] for p in sol["paths"][n]}
+    derived = card.derive(changes, version="1.1.1", note="a solution-set sample")
+    for n in sol["factors"]:
+        assert derived.get(sol["paths"][n][0]) == pytest.approx(s["values"][n], rel=1e-12)
+
+
 def test_every_sample_is_predicted_within_tolerance_and_the_truth_agrees(calibrated):
     summary, _, _ = calibrated
     sol = summary["stages"]["optimise"]["solution_set"]
