@@ -15,7 +15,9 @@ grid is three subsets (``grid_points``):
   Rb = 1.542 mm (the r = 1 mm points are shared with ``ratio``). r = 0.75 mm stays in: simple cubic
   gapped there is 13,630 particles and took 41 s per drop on the 2-core machine (r = 1 mm: 24 s);
 - ``seeds``: packing seeds 1 and 2 at the candidate default (--default-ratio, --default-packing,
-  r = 1 mm, Rb = 1.542 mm), to show the seed spread next to the factor effects.
+  r = 1 mm) for Rb = 1.542 mm and 1.32 mm (the end of the bond-radius range nearest the target there),
+  to show the seed spread next to the factor effects and whether the range still brackets the target
+  once seeds are averaged (4 drops; 40 in all).
 
 --quick runs two points only (rc/r = 1.1, r = 1 mm, Rb = 1.542 mm, both packings).
 
@@ -73,7 +75,11 @@ def grid_points(
     """The default subsets of the cross product, by name (see the module docstring)."""
     ratio = [make_point(q, pk, 1.0, rb) for q in RATIOS for pk in PACKINGS for rb in BOND_RADII_MM]
     radius = [make_point(default_ratio, pk, r, PAPER_BOND_RADIUS_MM) for r in radii_mm for pk in PACKINGS]
-    seeds = [make_point(default_ratio, default_packing, 1.0, PAPER_BOND_RADIUS_MM, s) for s in (1, 2)]
+    seeds = [
+        make_point(default_ratio, default_packing, 1.0, rb, s)
+        for rb in (PAPER_BOND_RADIUS_MM, BOND_RADII_MM[0])
+        for s in (1, 2)
+    ]
     return {"ratio": ratio, "radius": radius, "seeds": seeds}
 
 
