@@ -44,3 +44,12 @@ def test_headline_names_the_model_next_to_the_number_and_lists_the_others():
     assert "instantaneous 15.00 N (+27.3 %)" in others and "tekscan 6.00 N (-49.1 %)" in others
     assert "sampled" not in others
     assert headline({"target_N": None, "measurement_model": None}) == "no target on the card: no comparison"
+
+
+def test_load_duration_spans_the_outputs_above_a_tenth_of_the_peak():
+    from workbench.drop.summary import load_duration
+
+    # a bottom-layer spike, a gap (the layer bounced off), the pot's load, and a loose sphere resting after
+    f = [0.0, 15.0, 0.0, 0.0, 3.0, 12.0, 8.0, 1.0, 0.02, 0.02]
+    assert load_duration(f, 1e-4) == pytest.approx(5 * 1e-4)  # outputs 1 (15 N) to 6 (8 N >= 1.5 N)
+    assert load_duration([0.0, 0.0], 1e-4) is None

@@ -17,6 +17,7 @@ ROWS = (
     ("peak force, tekscan frame average (N)", "peak_force_N", "tekscan_frame_average", 1.0, "{:.3f}"),
     ("impulse (N s)", "impulse_Ns", None, 1.0, "{:.4f}"),
     ("contact duration (ms)", "contact_duration_s", None, 1e3, "{:.2f}"),
+    ("load duration, force >= 10 % of peak (ms)", "load_duration_s", None, 1e3, "{:.2f}"),
     ("rebound height (mm)", "rebound_height_m", None, 1e3, "{:.2f}"),
     ("largest sensel pressure (kPa)", "max_sensel_pressure_Pa", None, 1e-3, "{:.1f}"),
     ("bonds broken (%)", "bonds_broken_fraction", None, 100.0, "{:.2f}"),

@@ -32,6 +32,7 @@ from workbench.drop.summary import (
     combine_replicates,
     contact_window,
     finite_or_none,
+    load_duration,
     rebound_height,
     relative_error,
 )
@@ -296,6 +297,7 @@ def summarize(
         "tekscan_frame_average_phases_N": averaged_phases,
         "impulse_Ns": float(arrays["normal_impulse"][-1]),
         "contact_duration_s": duration,
+        "load_duration_s": load_duration(arrays["normal_force"], rd.output_interval),
         "rebound_height_m": rebound_height(
             arrays["com_position"][:, 2], arrays["com_velocity"][:, 2], window, touching, cfg.gravity_m_s2
         ),

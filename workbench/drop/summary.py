@@ -10,6 +10,10 @@ Definitions (all from the per-output record, so their time resolution is the out
 - ``impulse_Ns``: compressive impulse on the plate over the whole run.
 - ``contact_duration_s``: length of the first contact, from the first output interval in which the pot
   touches the plate to the last one of that unbroken run of intervals.
+- ``load_duration_s``: how long the plate carries the pot's load: from the first to the last output at
+  which the plate force is at least ``LOAD_FRACTION`` of its largest output value. Unlike the contact
+  duration it is neither cut short by a bottom layer of spheres bouncing off nor stretched by a loose
+  sphere resting on the plate after the pot has left.
 - ``rebound_height_m``: how high the pot's mass centre rises after the first contact, above where it was
   when the contact began; ballistically extrapolated (exact under gravity alone) if the pot is still
   rising when the run ends; 0 if it never leaves the plate.
@@ -35,6 +39,7 @@ STAT_KEYS = (
     "tekscan_frame_average_phases_N",
     "impulse_Ns",
     "contact_duration_s",
+    "load_duration_s",
     "rebound_height_m",
     "max_sensel_pressure_Pa",
     "bonds_broken_fraction",
@@ -44,6 +49,21 @@ STAT_KEYS = (
     "unbonded_particle_count",
     "pot_mass_kg",
 )
+
+
+#: the load duration counts the outputs at which the plate force is at least this fraction of its peak
+LOAD_FRACTION = 0.1
+
+
+def load_duration(normal_force: np.ndarray, output_interval: float) -> float | None:
+    """Time from the first to the last output with force >= LOAD_FRACTION x the largest, s (None: no load).
+
+    ``normal_force`` (n_out,) N at the outputs, ``output_interval`` s."""
+    f = np.asarray(normal_force, dtype=np.float64)
+    if f.size == 0 or not f.max() > 0.0:
+        return None
+    loaded = np.flatnonzero(f >= LOAD_FRACTION * f.max())
+    return float((loaded[-1] - loaded[0]) * output_interval)
 
 
 def contact_window(peak_normal_force: np.ndarray) -> tuple[int, int] | None:
