@@ -48,6 +48,10 @@ def record_launches(sim) -> Launches:
         pt["rolling"],
     ]
     common = [dt, sim._no_attraction, sim._rolling, float(sim._opts.max_overlap_ratio)]
+    # the sphere state every contact kernel reads, and the accumulators it writes
+    spheres = [sim.position, sim.velocity, sim.angular_velocity]
+    spheres += [m.d_radius, m.d_inv_mass, m.d_inertia, m.d_material]
+    out = [sim.force, sim.torque, sim.roll, sim.overlap_flag]
     pairs = [
         wp.launch(
             kp.sphere_contacts,
@@ -56,21 +60,12 @@ def record_launches(sim) -> Launches:
             record_cmd=True,
             inputs=[
                 sim.chunk,
-                sim.position,
-                sim.velocity,
-                sim.angular_velocity,
-                m.d_radius,
-                m.d_inv_mass,
-                m.d_inertia,
-                m.d_material,
+                *spheres,
                 nbrs.capacity,
                 *nbrs.buffers[parity],
                 *tables,
                 *common,
-                sim.force,
-                sim.torque,
-                sim.roll,
-                sim.overlap_flag,
+                *out,
             ],
         )
         for parity in (0, 1)
@@ -99,13 +94,7 @@ def record_launches(sim) -> Launches:
         )
     acc = [sim.wall_force_acc, sim.wall_torque_acc, sim.wall_particle_impulse]
     plane_inputs = [
-        sim.position,
-        sim.velocity,
-        sim.angular_velocity,
-        m.d_radius,
-        m.d_inv_mass,
-        m.d_inertia,
-        m.d_material,
+        *spheres,
         m.plane_count,
         sim.plane_point,
         m.d_plane_normal,
@@ -115,15 +104,12 @@ def record_launches(sim) -> Launches:
         sim.plane_history,
         *tables,
         *common,
-        sim.force,
-        sim.torque,
-        sim.roll,
-        sim.overlap_flag,
+        *out,
         *acc,
     ]
     meshes = []
+    tol = 1e-6 * float(m.particle_radius.min()) if sim.meshes else 0.0
     for mw in sim.meshes:
-        tol = 1e-6 * float(m.particle_radius.min())
         cmds = []
         for parity in (0, 1):
             old, new = parity, 1 - parity
@@ -148,19 +134,10 @@ def record_launches(sim) -> Launches:
                         mw.count[new],
                         mw.normal[new],
                         mw.history[new],
-                        sim.position,
-                        sim.velocity,
-                        sim.angular_velocity,
-                        m.d_radius,
-                        m.d_inv_mass,
-                        m.d_inertia,
-                        m.d_material,
+                        *spheres,
                         *tables,
                         *common,
-                        sim.force,
-                        sim.torque,
-                        sim.roll,
-                        sim.overlap_flag,
+                        *out,
                         *acc,
                         mw.triangle_impulse,
                     ],
