@@ -107,6 +107,10 @@ class Context:
         """Relative error of ``y`` (N) against the target, percent."""
         return 100.0 * (y - self.target) / self.target
 
+    def common_seeds(self) -> list[int]:
+        """The packings every design run shares: seeds ``seed .. seed + replicates - 1``."""
+        return [self.plan.seed + r for r in range(self.plan.replicates)]
+
     def design_seeds(self, coded: np.ndarray) -> list[list[int]]:
         """Packing seeds per design row (``replicates`` each).
 
@@ -122,7 +126,7 @@ class Context:
                 out.append([base + reps * centre_count + r for r in range(reps)])
                 centre_count += 1
             else:
-                out.append([base + r for r in range(reps)])
+                out.append(self.common_seeds())
         return out
 
     def verification_seeds(self) -> list[int]:

@@ -61,7 +61,7 @@ class Bracket(Stage):
         ranges = {f.name: (f.low, f.high) for f in ctx.plan.factors}
         real = designs.to_real(corners, ranges)
         rows = [dict(zip(names, r, strict=True)) for r in real]
-        seeds = [[ctx.plan.seed + r for r in range(ctx.plan.replicates)]] * 4
+        seeds = [ctx.common_seeds()] * 4
         results = ctx.simulate(self.name, rows[:2], seeds[:2])
         tol = ctx.tolerance_pct / 100.0 * ctx.target
         if cfg.runs == 4 and not _brackets([r["response"] for r in results], ctx.target, tol):

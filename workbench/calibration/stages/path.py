@@ -116,7 +116,7 @@ class TargetPath(Stage):
                 f"the {st.method} path leaves the factor ranges after {len(rows)} point(s); "
                 "use a smaller stages.path.step"
             )
-        seeds = [[plan.seed + r for r in range(plan.replicates)] for _ in rows]
+        seeds = [ctx.common_seeds() for _ in rows]
         results = ctx.simulate(self.name, rows, seeds)
         errors = [abs(r["response"] - ctx.target) for r in results]
         best = int(np.argmin(errors))
