@@ -146,9 +146,9 @@ def test_batches_as_many_points_as_workers(tmp_path):
     summary, _ = _run(tmp_path, workers=2, stages={"surrogate": {"max_simulations": 20}})
     sur = summary["stages"]["surrogate"]
     assert sur["design"]["batch_size"] == 2
-    for rnd in sur["rounds"]:
-        assert len(rnd["batch"]) in (0, 1, 2)  # shrunk only where the budget left less room
-    assert len(sur["rounds"][0]["batch"]) == 2
+    # round 1 verifies the start's best point; a later round runs a batch of 2, then verifies
+    assert len(sur["rounds"]) >= 2 and sur["rounds"][0]["batch"] == []
+    assert len(sur["rounds"][1]["batch"]) == 2
     assert summary["verification"]["passed"]
 
 
@@ -166,9 +166,9 @@ def stopping(card, drop, seed, measurement_model, device):
 def test_interrupted_batch_then_resume_equals_an_uninterrupted_run(tmp_path):
     stages = {"surrogate": {"batch_size": 2, "max_simulations": 20}}
     full, _ = _run(tmp_path, name="full", stages=stages)
-    assert len(full["stages"]["surrogate"]["rounds"][0]["batch"]) == 2
-    # bracket 2, start 6, then the second point of the first batch fails
-    _CALLS.update(n=0, stop_at=10)
+    assert len(full["stages"]["surrogate"]["rounds"][1]["batch"]) == 2
+    # bracket 2, start 6, the first verification's 3 (it misses), then the batch's second point fails
+    _CALLS.update(n=0, stop_at=13)
     with pytest.raises(PointFailed, match="interrupted"):
         _run(tmp_path, name="resumed", simulate=stopping, stages=stages)
     batch = tmp_path / "resumed" / "checkpoints" / "surrogate_batch_1.jsonl"
@@ -177,7 +177,7 @@ def test_interrupted_batch_then_resume_equals_an_uninterrupted_run(tmp_path):
     resumed, _ = _run(tmp_path, name="resumed", simulate=stopping, stages=stages)
     assert _deterministic(resumed) == _deterministic(full)
     # the resumed run simulated only what was missing: 1 of the batch and what came after
-    assert _CALLS["n"] == full["simulations"] - 9
+    assert _CALLS["n"] == full["simulations"] - 12
     lines = batch.read_text().splitlines()
     assert len(lines) == 2 == len({json.loads(line)["key"] for line in lines})
 
@@ -268,7 +268,7 @@ method = "doe"
 [target]
 value_N = 12.6
 measurement_model = "sampled"
-tolerance_pct = 8.0
+tolerance_pct = 5.2
 
 [drop]
 particle_radius_mm = 3.0
@@ -309,8 +309,8 @@ def _comparable(summary: dict) -> dict:
 
 @pytest.mark.slow
 def test_sigkill_in_the_middle_of_a_batch_then_rerun_equals_uninterrupted(tmp_path):
-    # Real drops of the coarse pot (R = 3 mm, about 200 spheres): bracket 2, start 3, a batch of 2,
-    # one verification run (8 simulations)
+    # Real drops of the coarse pot (R = 3 mm, about 200 spheres): bracket 2, start 3, a verification run
+    # (it misses: +5.35 %), a batch of 2, a verification run (+5.13 %, within 5.2 %): 9 simulations
     plan = tmp_path / "tiny.toml"
     plan.write_text(TINY_PLAN)
     common = ["--method", "surrogate", "--workers", "1", "--json", "--quiet"]
@@ -319,7 +319,7 @@ def test_sigkill_in_the_middle_of_a_batch_then_rerun_equals_uninterrupted(tmp_pa
     assert result.exit_code == 0, result.output
     uninterrupted = json.loads(result.stdout)
     sur = uninterrupted["stages"]["surrogate"]
-    assert [len(r["batch"]) for r in sur["rounds"]][0] == 2
+    assert [len(r["batch"]) for r in sur["rounds"]] == [0, 2]
 
     out_b = tmp_path / "b"
     args = ["calibrate", str(plan), "--out", str(out_b), "--library", str(tmp_path / "lib-b"), *common]
@@ -342,8 +342,8 @@ def test_sigkill_in_the_middle_of_a_batch_then_rerun_equals_uninterrupted(tmp_pa
     resumed = json.loads(rerun.stdout)
     assert _comparable(resumed) == _comparable(uninterrupted)  # same points, same verification
     assert resumed["card"]["content_hash"] == uninterrupted["card"]["content_hash"]  # the same card
-    for name, count in (("bracket", 2), ("surrogate_start", 3), ("surrogate_batch_1", 2),
-                        ("surrogate_verify_1", 1)):
+    for name, count in (("bracket", 2), ("surrogate_start", 3), ("surrogate_verify_1", 1),
+                        ("surrogate_batch_1", 2), ("surrogate_verify_2", 1)):
         keys = [json.loads(line)["key"] for line in (out_b / "checkpoints" / f"{name}.jsonl").read_text()
                 .splitlines()]
         assert len(keys) == count == len(set(keys)), name

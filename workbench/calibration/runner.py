@@ -30,9 +30,10 @@ per design run and ``OUT/<stage>.json``). The ``"doe"`` route (the paper's, afte
 
 The ``"surrogate"`` route: the bracket, the screening only when ``[stages.surrogate] screening =
 true``, then ``surrogate`` (``workbench.calibration.stages.surrogate``): a space-filling start, a
-Gaussian process, batches of ``workers`` points where the target is most likely met, a verification
-after each batch, until one passes or ``max_simulations`` is spent; its last verification is the
-summary's ``verify`` entry. ``Context.workers`` tells the stages the pool's size.
+Gaussian process, a verification of its best point, then batches of ``workers`` points where the
+target is most likely met, each followed by a verification, until one passes or ``max_simulations``
+is spent; its last verification is the summary's ``verify`` entry. ``Context.workers`` tells the
+stages the pool's size.
 
 The new card version (``plan.new_version``) is written to the library only when verification passed
 (``workbench.calibration.newcard``). A miss is reported in the summary (``verification.passed =

@@ -12,18 +12,21 @@ Plackett-Burman screening). Every factor of the plan is varied over its whole ra
    + r`` for run ``j``; verification runs too). The earlier stages' runs are not used: they share the
    plan's packing seeds (common random numbers), and one packing's offset would bias the model (the
    canonical lattice of seed 0 gives a force some 4-5 % below turned ones).
-3. **Batches**: while the budget allows, ``batch_size`` points (default: as many as the runner's
-   workers) where a run is most likely to land within the target's tolerance: the probability
-   ``P(|F - target| <= tol)`` under the model's predictive normal, maximised over a Sobol candidate
-   set; diversity by a minimum distance (``min_distance``, a fraction of the unit box's diagonal)
-   from the runs so far and from the batch's points chosen before; checkpoint ``surrogate_batch_<i>``.
-4. **Verification** after each batch (after the start, when the budget leaves no room for a batch):
-   at the predicted best point (highest probability that the mean of the ``[stages.verify]`` runs
-   lands within tolerance, ties by the predicted |error|), the verification runs with packing seeds
-   ``Context.verification_seeds`` (checkpoint ``surrogate_verify_<i>``). The stage ends when a
+3. **Verification** after the start and after each batch: at the predicted best point (highest
+   probability that the mean of the ``[stages.verify]`` runs lands within tolerance, ties by the
+   predicted |error|), the verification runs with packing seeds ``Context.verification_seeds``
+   (checkpoint ``surrogate_verify_<i>``); they join the model's data. The stage ends when a
    verification's mean lands within tolerance, or when ``max_simulations`` (every simulation of the
    calibration, the bracket's and screening's too, verification runs included) leaves no room for
    another verification.
+4. **Batches** after a missed verification: ``batch_size`` points (default: as many as the runner's
+   workers; fewer where the budget leaves less room beside the next verification) where a run is
+   most likely to land within the target's tolerance: the probability ``P(|F - target| <= tol)``
+   under the model's predictive normal, maximised over a Sobol candidate set; diversity by a minimum
+   distance (``min_distance``, a fraction of the unit box's diagonal) from the runs so far and from
+   the batch's points chosen before; checkpoint ``surrogate_batch_<i>``. The rounds do not depend on
+   the budget (it only ends them), so raising ``max_simulations`` after a miss and running the same
+   command again goes on from the checkpoints.
 
 Every point chosen is a function of the checkpointed results before it (fixed seeds, the model fitted
 with a fixed ``random_state``, points picked from a discrete candidate set), so a killed calibration
@@ -335,14 +338,15 @@ class Surrogate(Stage):
         model = fit()
         while budget - used >= n_verify:
             rnd += 1
-            n_batch = min(batch, (budget - used - n_verify) // reps)
+            # round 1 verifies the start's best point; each later round first runs a batch, then verifies
+            n_batch = 0 if rnd == 1 else min(batch, (budget - used - n_verify) // reps)
             info: dict[str, Any] = {"round": rnd, "batch": [], "model_before": model.to_dict()}
             if n_batch >= 1:
                 cand = _candidates(k, cfg.candidates, [plan.seed, rnd, 0])
                 existing = np.array([r["u"] for r in runs])
                 pick = choose_batch(model, cand, existing, n_batch, ctx.target, tol, reps, cfg.min_distance)
                 p, mean, latent = model.within(cand[pick], ctx.target, tol, reps)
-                simulate(f"surrogate_batch_{rnd}", "batch", rnd, cand[pick], (mean, latent))
+                simulate(f"surrogate_batch_{rnd - 1}", "batch", rnd, cand[pick], (mean, latent))
                 used += n_batch * reps
                 info["batch"] = [{"values": r["values"], "probability_within": float(pi)}
                                  for r, pi in zip(runs[-n_batch:], p, strict=True)]
