@@ -134,11 +134,15 @@ def _get_attrs(node: h5py.HLObject) -> dict[str, Any]:
     return out
 
 
+#: h5py options of every compressed dataset (lossless)
+_GZIP = {"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": True}
+
+
 def _compression(data: np.ndarray) -> dict[str, Any]:
     """h5py options for a static dataset: gzip with shuffle, except scalars, empty and string data."""
     if data.ndim == 0 or data.size == 0 or data.dtype.kind in "OSU":
         return {}
-    return {"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": True}
+    return dict(_GZIP)
 
 
 class _Series:
@@ -290,11 +294,7 @@ class ResultWriter:
             maxshape=(None, *row),
             dtype=dtype,
             chunks=chunks if sized else None,
-            **(
-                {"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": True, "fletcher32": True}
-                if sized
-                else {}
-            ),
+            **({**_GZIP, "fletcher32": True} if sized else {}),
         )
         ds.attrs["units"] = _UNITS.get(name.rsplit("/", 1)[-1], "")
         block = min(chunks[0], max(1, _BUFFER_BYTES // row_bytes))
