@@ -26,10 +26,6 @@ from workbench.impact.spec import ImpactError
 
 __all__ = ["CardSample", "calibrated_card", "sample_cards", "solution_set_of"]
 
-#: the summary/row keys a card sample adds to a condition's results
-ROW_KEYS = ("card_sample", "card_sample_k", "card_samples", "pot_card_hash", "card_values")
-
-
 @dataclass(frozen=True)
 class CardSample:
     """One drawn setting: ``index`` in the solution set's ``samples``, ``k`` of ``of`` (1-based, in
@@ -59,7 +55,7 @@ class CardSample:
         }
 
     def record(self) -> dict[str, Any]:
-        """What the results record of the sample (JSON-able; keys :data:`ROW_KEYS`)."""
+        """What the results record of the sample (JSON-able), the keys a card sample adds to a row."""
         return {
             "card_sample": self.index,
             "card_sample_k": self.k,
