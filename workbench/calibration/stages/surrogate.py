@@ -532,6 +532,9 @@ def _design_figure(result: StageResult, model: GPModel):
         fig.colorbar(cs, ax=ax2, label="predicted force, N")
         ax2.contourf(ga, gb, np.abs(mean.reshape(ga.shape) - target), levels=[0.0, tol], colors="white",
                      alpha=0.45)
+        edges = [v for v in (target - tol, target + tol) if mean.min() < v < mean.max()]
+        if edges:
+            ax2.contour(ga, gb, mean.reshape(ga.shape), levels=edges, colors="white", linewidths=1.0)
         for r in runs:
             ax2.plot(r["u"][a], r["u"][b], "o", ms=5, mec="k", color=_COLOURS[r["kind"]])
         ax2.plot(final_u[a], final_u[b], "*", ms=14, mec="k", color="red")
