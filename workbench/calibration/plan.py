@@ -15,7 +15,7 @@ method = "doe"                           # "doe" | "surrogate": the route (see b
 
 [target]                                 # both default to the card's target
 value_N = 11.78                          # N
-measurement_model = "tekscan"            # "tekscan" | "instantaneous" | "sampled"
+measurement_model = "sampled"            # "sampled" | "instantaneous" | "tekscan" | "tekscan_frame_average"
 tolerance_pct = 1.0                      # verification must land within this of the target
 
 [drop]                                   # DropConfig settings (besides the card and the seed)
@@ -73,6 +73,7 @@ from pydantic import (
     model_validator,
 )
 
+from materials.evidence import MeasurementModel
 from workbench.calibration.stages import STAGES as _REGISTRY
 from workbench.calibration.stages.optimise import OptimiseStage
 from workbench.calibration.stages.path import PathStage
@@ -171,7 +172,7 @@ class Target(_Strict):
     """The measured value the calibration matches. ``None`` fields come from the base card's target."""
 
     value_N: float | None = Field(default=None, gt=0, description="N")
-    measurement_model: Literal["tekscan", "instantaneous", "sampled"] | None = None
+    measurement_model: MeasurementModel | None = None
     tolerance_pct: float = Field(default=1.0, gt=0, le=50, description="allowed |relative error|, percent")
 
 
