@@ -6,7 +6,9 @@ values reach the simulated card. Picklable (module level), so spawned workers ca
 
 from __future__ import annotations
 
+import json
 import math
+import sys
 
 # factor name -> (card path, low, high): the ranges of the paper's Table 3 (SI; bond radius in m)
 FACTORS = {
@@ -58,3 +60,16 @@ def failing(card, drop: dict, seed: int, measurement_model: str, device: str) ->
     if coded(card, "X9") > 0.5 and coded(card, "X2") > 0.5:
         raise RuntimeError("simulation unstable (stand-in)")
     return quadratic(card, drop, seed, measurement_model, device)
+
+
+def cli_command(args: list[str]) -> list[str]:
+    """The `workbench` command line with ``args``, run by this interpreter (for subprocess tests)."""
+    return [sys.executable, "-c", "from workbench.cli.main import main; main()", *args]
+
+
+def comparable_summary(summary: dict) -> dict:
+    """A calibration summary without what differs between equal runs (timings, the card's folder)."""
+    summary = json.loads(json.dumps(summary))
+    summary.pop("timing_s")
+    summary["card"].pop("path")
+    return summary

@@ -7,12 +7,11 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 from click.testing import CliRunner
-from runfns import factors_toml
+from runfns import cli_command, comparable_summary, factors_toml
 
 from materials import load_card
 from workbench.cli.main import main
@@ -55,17 +54,6 @@ enabled = false
 CHECKPOINT_POINTS = {"bracket": 2, "screening": 5, "path": 3, "rsm": 8, "verify": 1}
 
 
-def _cli(args: list[str]) -> list[str]:
-    return [sys.executable, "-c", "from workbench.cli.main import main; main()", *args]
-
-
-def _comparable(summary: dict) -> dict:
-    summary = json.loads(json.dumps(summary))
-    summary.pop("timing_s")
-    summary["card"].pop("path")
-    return summary
-
-
 @pytest.mark.slow
 def test_sigkill_mid_run_then_rerun_equals_uninterrupted(tmp_path):
     plan = tmp_path / "tiny.toml"
@@ -82,7 +70,7 @@ def test_sigkill_mid_run_then_rerun_equals_uninterrupted(tmp_path):
     out_b = tmp_path / "b"
     args = ["calibrate", str(plan), "--out", str(out_b), "--library", str(tmp_path / "lib-b"),
             "--workers", "1", "--json", "--quiet"]
-    proc = subprocess.Popen(_cli(args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    proc = subprocess.Popen(cli_command(args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     path_ck = out_b / "checkpoints" / "path.jsonl"
     deadline = time.monotonic() + 120
@@ -99,10 +87,10 @@ def test_sigkill_mid_run_then_rerun_equals_uninterrupted(tmp_path):
     assert done_before["screening"] == 5 and 1 <= done_before["path"] < 3
 
     # rerun: resumes and finishes
-    rerun = subprocess.run(_cli(args), capture_output=True, text=True, timeout=300)
+    rerun = subprocess.run(cli_command(args), capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     resumed = json.loads(rerun.stdout)
-    assert _comparable(resumed) == _comparable(uninterrupted)
+    assert comparable_summary(resumed) == comparable_summary(uninterrupted)
     # no point lost or repeated: each checkpoint holds each point exactly once
     for stage, count in CHECKPOINT_POINTS.items():
         lines = (out_b / "checkpoints" / f"{stage}.jsonl").read_text().splitlines()

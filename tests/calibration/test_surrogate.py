@@ -11,7 +11,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -296,17 +295,6 @@ def test_method_option_overrides_the_plan_and_stage_must_be_on_the_route(tmp_pat
     assert "'rsm' is not on the surrogate route; choose from bracket, surrogate" in result.output
 
 
-def _cli(args: list[str]) -> list[str]:
-    return [sys.executable, "-c", "from workbench.cli.main import main; main()", *args]
-
-
-def _comparable(summary: dict) -> dict:
-    summary = json.loads(json.dumps(summary))
-    summary.pop("timing_s")
-    summary["card"].pop("path")
-    return summary
-
-
 @pytest.mark.slow
 def test_sigkill_in_the_middle_of_a_batch_then_rerun_equals_uninterrupted(tmp_path):
     # Real drops of the coarse pot (R = 3 mm, about 200 spheres): bracket 2, start 3, a verification run
@@ -323,7 +311,7 @@ def test_sigkill_in_the_middle_of_a_batch_then_rerun_equals_uninterrupted(tmp_pa
 
     out_b = tmp_path / "b"
     args = ["calibrate", str(plan), "--out", str(out_b), "--library", str(tmp_path / "lib-b"), *common]
-    proc = subprocess.Popen(_cli(args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    proc = subprocess.Popen(runfns.cli_command(args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     batch = out_b / "checkpoints" / "surrogate_batch_1.jsonl"
     deadline = time.monotonic() + 120
@@ -337,10 +325,11 @@ def test_sigkill_in_the_middle_of_a_batch_then_rerun_equals_uninterrupted(tmp_pa
     assert not (out_b / "summary.json").exists()
     assert batch.read_text().count("\n") == 1  # killed between the batch's two points
 
-    rerun = subprocess.run(_cli(args), capture_output=True, text=True, timeout=300)
+    rerun = subprocess.run(runfns.cli_command(args), capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
     resumed = json.loads(rerun.stdout)
-    assert _comparable(resumed) == _comparable(uninterrupted)  # same points, same verification
+    # same points, same verification
+    assert runfns.comparable_summary(resumed) == runfns.comparable_summary(uninterrupted)
     assert resumed["card"]["content_hash"] == uninterrupted["card"]["content_hash"]  # the same card
     for name, count in (("bracket", 2), ("surrogate_start", 3), ("surrogate_verify_1", 1),
                         ("surrogate_batch_1", 2), ("surrogate_verify_2", 1)):
