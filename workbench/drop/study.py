@@ -205,6 +205,9 @@ def run_replicate(
                 reporter.close()
         arrays = record.arrays()
         _check_output_times(arrays["time"], rd.output_interval)
+        arrays["sampled_phase_peaks"] = sampled_phase_peaks(
+            arrays["normal_force"], rd.output_interval, rd.sampled_interval
+        )
         reading = read_tekscan(arrays["sensel_impulse"], rd.output_interval, spec)
         averaged = read_tekscan(arrays["sensel_impulse"], rd.output_interval, spec, reading="frame_average")
         summary = summarize(
@@ -260,13 +263,12 @@ def summarize(
 ) -> dict:
     """The summary dict of one replicate (keys: see ``workbench.drop.summary``), JSON-able.
 
-    ``reading``: the mat read by multiplexing (``tekscan``); ``averaged``: read as frame averages."""
+    ``arrays``: the drop record plus ``sampled_phase_peaks`` (N per save phase); ``reading``: the mat
+    read by multiplexing (``tekscan``); ``averaged``: read as frame averages."""
     cfg = rd.config
     instantaneous, i_inst = instantaneous_peak(arrays["peak_normal_force"])
     _, i_samp = sampled_peak(arrays["normal_force"], rd.output_interval, rd.sampled_interval)
-    sampled = phase_statistics(
-        sampled_phase_peaks(arrays["normal_force"], rd.output_interval, rd.sampled_interval)
-    )
+    sampled = phase_statistics(arrays["sampled_phase_peaks"])
     phases = reading.phase_statistics()
     averaged_phases = averaged.phase_statistics()
     touching = arrays["peak_normal_force"] > 0.0
@@ -392,9 +394,7 @@ def _write_study_groups(
             "frame_force": reading.frame_force,
             "frame_pressure": reading.frame_pressure.astype(np.float32),
             "frame_average_peak_force": averaged.peak_force,
-            "sampled_peak_force": sampled_phase_peaks(
-                arrays["normal_force"], rd.output_interval, rd.sampled_interval
-            ),
+            "sampled_peak_force": arrays["sampled_phase_peaks"],
         },
         {
             "model": "tekscan-5250",
