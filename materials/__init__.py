@@ -7,7 +7,7 @@ Stored values are SI. See `materials.card` for the schema, `materials.library` f
 and `materials.paths` for the parameter paths used by calibration.
 """
 
-from materials.card import Bond, Interaction, MaterialCard, ParticleModel, Shape, Target, pair
+from materials.card import Bond, Interaction, MaterialCard, Measurement, ParticleModel, Shape, Target, pair
 from materials.errors import CardError
 from materials.evidence import CalibrationEvidence, Citation, Derivation, Provenance
 from materials.library import Entry, Library, Problem, default_user_dir, load_card
@@ -23,6 +23,7 @@ __all__ = [
     "Interaction",
     "Library",
     "MaterialCard",
+    "Measurement",
     "ParticleModel",
     "Problem",
     "Provenance",

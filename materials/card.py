@@ -12,7 +12,8 @@ import copy
 import datetime as _dt
 import hashlib
 import json
-from typing import Any, Literal, Protocol
+import math
+from typing import Any, Literal, Protocol, get_args
 
 from pydantic import (
     BaseModel,
@@ -203,6 +204,138 @@ class Target(BaseModel):
         return values
 
 
+#: what a measurement measures, and its unit
+MEASURED_QUANTITIES: dict[str, str] = {"peak_impact_force": "N", "restitution": "-", "static_friction": "-"}
+MeasuredQuantity = Literal["peak_impact_force", "restitution", "static_friction"]
+#: how each quantity was read in the test (and so how a simulated value is read to compare)
+MEASUREMENT_MODELS: dict[str, tuple[str, ...]] = {
+    "peak_impact_force": get_args(MeasurementModel),  # as Target.measurement_model
+    "restitution": ("camera_marked_point", "mass_centre"),
+    "static_friction": ("inclinometer",),
+}
+AnyMeasurementModel = Literal[MeasurementModel, "camera_marked_point", "mass_centre", "inclinometer"]
+
+
+class Measurement(BaseModel):
+    """One measured response of the material in a test (a drop's force, a rebound, an incline), kept
+    to compare simulations with; not a parameter (calibration reads `MaterialCard.target`).
+
+    Data: at least one of `replicates`, `range` ([low, high]) and `value` (+ `standard_uncertainty`),
+    in the quantity's unit (N for the force, dimensionless otherwise). Derived:
+
+    - `mean`: `value`, else the replicates' mean, else the range's mid;
+    - `standard_error`: from the first that applies of `value`'s `standard_uncertainty`, the replicates
+      (sample sd / sqrt(n), n >= 2), the range ((high - low) / sqrt(12): the sd of a uniform
+      distribution over the range, our choice where a source prints only a range); None if none does;
+    - `interval`: the range, else mean +- 2 standard errors (None without a standard error).
+    """
+
+    model_config = _FROZEN
+
+    name: str = Field(pattern=NAME_PATTERN, description="short id, unique within the card")
+    quantity: MeasuredQuantity = Field(
+        description="'peak_impact_force' (N), 'restitution' (-) or 'static_friction' (-)"
+    )
+    surface: str = Field(
+        pattern=NAME_PATTERN,
+        description="card name of what the body hits or rests on (its own card name: body on body)",
+    )
+    replicates: tuple[float, ...] | None = Field(default=None, description="measured replicates")
+    range: tuple[float, float] | None = Field(default=None, description="[low, high] as the source gives it")
+    value: float | None = Field(default=None, description="a single value as the source gives it")
+    standard_uncertainty: float | None = Field(
+        default=None, gt=0, description="standard uncertainty of `value`, same unit"
+    )
+    measurement_model: AnyMeasurementModel = Field(
+        description="how the value was read: force 'tekscan' | 'tekscan_frame_average' | 'instantaneous' "
+        "| 'sampled'; restitution 'camera_marked_point' | 'mass_centre'; friction 'inclinometer'"
+    )
+    drop_height: float | None = Field(
+        default=None, gt=0, le=100.0, description="release height, m (drop and rebound tests)"
+    )
+    source: str = Field(default="", description="where in the source it is (section, table, equation)")
+    note: str = ""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Measurement:
+        if self.replicates is None and self.range is None and self.value is None:
+            raise ValueError("@value: give at least one of replicates, range or value")
+        if self.replicates is not None and not self.replicates:
+            raise ValueError("@replicates: empty; leave the field out or give at least one value")
+        if self.range is not None and not self.range[0] <= self.range[1]:
+            low, high = self.range
+            raise ValueError(f"@range: low {low:g} is above high {high:g}; give [low, high] with low <= high")
+        if self.standard_uncertainty is not None and self.value is None:
+            raise ValueError("@standard_uncertainty: is the uncertainty of `value`, which is not given")
+        unit = MEASURED_QUANTITIES[self.quantity]
+        check = {
+            "restitution": (lambda x: 0.0 < x <= 1.0, "in (0, 1]"),
+            "static_friction": (lambda x: x > 0.0, "> 0"),
+            "peak_impact_force": (lambda x: x > 0.0, "> 0 N"),
+        }[self.quantity]
+        numbers = [("value", self.value)] if self.value is not None else []
+        numbers += [(f"replicates.{i}", v) for i, v in enumerate(self.replicates or ())]
+        numbers += [(f"range.{i}", v) for i, v in enumerate(self.range or ())]
+        for path, v in numbers:
+            if not check[0](v):
+                raise ValueError(
+                    f"@{path}: {v:g} {unit} is not a possible {self.quantity}; allowed {check[1]}"
+                )
+        rng = self.range
+        if self.value is not None and rng is not None and not rng[0] <= self.value <= rng[1]:
+            raise ValueError(
+                f"@value: {self.value:g} lies outside range [{self.range[0]:g}, {self.range[1]:g}]"
+            )
+        allowed = MEASUREMENT_MODELS[self.quantity]
+        if self.measurement_model not in allowed:
+            raise ValueError(
+                f"@measurement_model: {self.measurement_model!r} does not read a {self.quantity}; "
+                f"allowed: {', '.join(allowed)}"
+            )
+        if self.drop_height is not None and self.quantity == "static_friction":
+            raise ValueError("@drop_height: a static-friction test has no drop height; leave it out")
+        return self
+
+    @property
+    def unit(self) -> str:
+        """The unit of the data: 'N' or '-' (dimensionless)."""
+        return MEASURED_QUANTITIES[self.quantity]
+
+    @property
+    def mean(self) -> float:
+        """`value`, else the replicates' mean, else the range's mid (unit of the quantity)."""
+        if self.value is not None:
+            return self.value
+        if self.replicates:
+            return sum(self.replicates) / len(self.replicates)
+        low, high = self.range
+        return 0.5 * (low + high)
+
+    @property
+    def standard_error(self) -> float | None:
+        """Standard error of `mean` (see the class docstring for the rule); None when nothing gives one."""
+        if self.standard_uncertainty is not None:
+            return self.standard_uncertainty
+        reps = self.replicates or ()
+        if len(reps) >= 2:
+            m = sum(reps) / len(reps)
+            sd = math.sqrt(sum((x - m) ** 2 for x in reps) / (len(reps) - 1))
+            return sd / math.sqrt(len(reps))
+        if self.range is not None:
+            return (self.range[1] - self.range[0]) / math.sqrt(12.0)
+        return None
+
+    @property
+    def interval(self) -> tuple[float, float] | None:
+        """The range, else mean +- 2 standard errors; None without either."""
+        if self.range is not None:
+            return self.range
+        se = self.standard_error
+        if se is None:
+            return None
+        return (self.mean - 2.0 * se, self.mean + 2.0 * se)
+
+
 def canonical_json(data: dict[str, Any]) -> str:
     """The JSON text the content hash is taken of: sorted keys, no spaces, UTF-8."""
     return json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
@@ -230,6 +363,11 @@ class MaterialCard(BaseModel):
     bond: Bond | None = None
     shape: Shape | None = None
     target: Target | None = None
+    measurements: tuple[Measurement, ...] = Field(
+        default=(),
+        description="measured responses to compare simulations with (names unique); left out of the "
+        "JSON when empty, so cards written before the field keep their content hashes",
+    )
     provenance: Provenance
     calibration: CalibrationEvidence | None = None
     derivation: Derivation | None = None
@@ -245,6 +383,25 @@ class MaterialCard(BaseModel):
                     f"partner {key!r} is not a card name (lower-case letters/digits joined by '-')"
                 )
         return value
+
+    @model_serializer(mode="wrap")
+    def _omit_no_measurements(self, handler):
+        data = handler(self)
+        if not data.get("measurements"):
+            data.pop("measurements", None)
+        return data
+
+    @model_validator(mode="after")
+    def _unique_measurements(self) -> MaterialCard:
+        seen: dict[str, int] = {}
+        for i, m in enumerate(self.measurements):
+            if m.name in seen:
+                raise ValueError(
+                    f"@measurements.{i}.name: {m.name!r} is also the name of measurements.{seen[m.name]}; "
+                    "measurement names must be unique within a card"
+                )
+            seen[m.name] = i
+        return self
 
     @model_validator(mode="after")
     def _unit_sanity(self) -> MaterialCard:
@@ -373,6 +530,22 @@ class MaterialCard(BaseModel):
         if not isinstance(node, Quantity):
             raise CardError([(path, "holds no provenance of its own; use get(path) for the number")])
         return node
+
+    def measurement(self, quantity: str, surface: str) -> Measurement | None:
+        """The card's measurement of `quantity` on `surface` (a card name, or 'name@version'), or None.
+
+        Where several match (the pot's whole-plant and stemless drop forces), the first listed: a card
+        lists the one its model is meant to match first; `measurement_named` reaches the others.
+        """
+        if quantity not in MEASURED_QUANTITIES:
+            raise CardError([("quantity", f"{quantity!r} is not one of {', '.join(MEASURED_QUANTITIES)}")])
+        surface_name = parse_ref(surface)[0]
+        found = (m for m in self.measurements if (m.quantity, m.surface) == (quantity, surface_name))
+        return next(found, None)
+
+    def measurement_named(self, name: str) -> Measurement | None:
+        """The measurement called `name`, or None."""
+        return next((m for m in self.measurements if m.name == name), None)
 
     def interaction(self, partner: str | MaterialCard) -> Interaction:
         """Contact properties between this card's material and `partner`.

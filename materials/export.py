@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 
 from materials import paths as _paths
-from materials.card import MaterialCard
+from materials.card import MaterialCard, Measurement
 from materials.errors import CardError
 from materials.quantities import Quantity
 
@@ -41,6 +41,62 @@ def rows(card: MaterialCard) -> list[Row]:
             pm = card.particle_model
             out.append(Row(path, float(node), "m", pm.source, None, None, ""))
     return out
+
+
+MEASUREMENT_HEADER = (
+    "name",
+    "quantity",
+    "surface",
+    "data",
+    "mean",
+    "std error",
+    "interval",
+    "model",
+    "source",
+)
+
+
+def _g(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def measurement_cells(m: Measurement) -> tuple[str, ...]:
+    """One measurement as table cells (MEASUREMENT_HEADER order), unit of the quantity ('-': none)."""
+    unit = "" if m.unit == "-" else f" {m.unit}"
+    data = []
+    if m.replicates is not None:
+        data.append("replicates " + ", ".join(f"{v:g}" for v in m.replicates))
+    if m.range is not None:
+        data.append(f"range {m.range[0]:g} .. {m.range[1]:g}")
+    if m.value is not None:
+        sd = f" +- {m.standard_uncertainty:g}" if m.standard_uncertainty is not None else ""
+        data.append(f"value {m.value:g}{sd}")
+    se, iv = m.standard_error, m.interval
+    height = f" from {m.drop_height:g} m" if m.drop_height is not None else ""
+    return (
+        m.name,
+        m.quantity,
+        m.surface,
+        "; ".join(data) + unit,
+        _g(m.mean) + unit,
+        "-" if se is None else _g(se) + unit,
+        "-" if iv is None else f"{_g(iv[0])} .. {_g(iv[1])}{unit}",
+        m.measurement_model + height,
+        m.source,
+    )
+
+
+def measurement_table(card: MaterialCard) -> list[str]:
+    """The card's measurements as aligned text lines (header, rule, one line each); [] when none."""
+    if not card.measurements:
+        return []
+    body = [measurement_cells(m) for m in card.measurements]
+    widths = [max(len(x[i]) for x in [MEASUREMENT_HEADER, *body]) for i in range(len(MEASUREMENT_HEADER))]
+    rule = tuple("-" * w for w in widths)
+    return [
+        "  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+        for row in [MEASUREMENT_HEADER, rule, *body]
+    ]
 
 
 def table(card: MaterialCard) -> str:
@@ -80,6 +136,9 @@ def table(card: MaterialCard) -> str:
             f"target: {t.quantity} {t.value:g} N ({t.measurement_model}) from {t.drop_height:g} m onto "
             f"{t.plate}; replicates {reps or 'none'} N"
         )
+    if card.measurements:
+        lines.append("measurements:")
+        lines += ["  " + line for line in measurement_table(card)]
     if card.calibration is not None:
         c = card.calibration
         runs = ", ".join(f"{v.force:g}" for v in c.verification_runs)

@@ -216,11 +216,12 @@ class Library:
 
     def missing_partners(self, card: MaterialCard) -> list[tuple[str, str]]:
         """(field path, card name) of each partner card the card refers to (interactions, target
-        plate) that the library lacks; a card's interaction with itself needs nothing."""
+        plate, measurement surfaces) that the library lacks; the card's own name needs nothing."""
         names = set(self.names()) | {card.name}
         wanted = [(f"interactions.{p}", p) for p in card.interactions]
         if card.target is not None:
             wanted.append(("target.plate", card.target.plate))
+        wanted += [(f"measurements.{i}.surface", m.surface) for i, m in enumerate(card.measurements)]
         return [(path, name) for path, name in wanted if name not in names]
 
     def check_references(self, card: MaterialCard) -> None:

@@ -16,8 +16,9 @@ def _prepared(**pot):
 
 
 def test_the_card_particle_model_is_the_default():
-    # sunflower-pot-50@2.0.0 is gapped with contact radius 1.1 x the particle radius: at R = 2.5 mm the
-    # lattice is packed at 2.75 mm, so bonded neighbours sit 5.5 mm apart with physical gaps of 0.5 mm
+    # sunflower-pot-50 (3.0.0, with 2.0.0's particle model) is gapped with contact radius 1.1 x the
+    # particle radius: at R = 2.5 mm the lattice is packed at 2.75 mm, so bonded neighbours sit 5.5 mm
+    # apart with physical gaps of 0.5 mm
     pc = _prepared()
     assert pc.drop.assembly == "gapped"
     assert pc.drop.contact_radius == 1.1 * pc.drop.particle_radius

@@ -49,10 +49,11 @@ def test_2_0_0_holds_every_value_of_1_0_0_but_the_particle_model(pot_dict, pot2_
     )
 
 
-def test_2_0_0_is_the_latest_pot(pots):
+def test_3_0_0_is_the_latest_pot_with_2_0_0s_particle_model(pots):
     _, v2, lib = pots
-    assert lib.resolve(POT).ref == f"{POT}@2.0.0" and lib.resolve(POT).content_hash == v2.content_hash
-    assert lib.versions(POT) == ["1.0.0", "2.0.0"]
+    latest = lib.resolve(POT)
+    assert latest.ref == f"{POT}@3.0.0" and latest.particle_model == v2.particle_model
+    assert lib.versions(POT) == ["1.0.0", "2.0.0", "3.0.0"]
 
 
 def test_2_0_0_particle_model_is_gapped_and_marked_ours(pots):
@@ -144,8 +145,8 @@ def test_derive_of_2_0_0_keeps_gapped(pots, tmp_path):
     assert bigger.particle_model.contact_radius == pytest.approx(1.32e-3, rel=1e-12)
     # through the library (the next free version above the latest)
     lib = Library(tmp_path / "lib")
-    stored = lib.derive(POT, {"bond.radius": 1.6e-3}, note="y")
-    assert stored.version == "2.1.0" and stored.particle_model.assembly == "gapped"
+    stored = lib.derive(f"{POT}@2.0.0", {"bond.radius": 1.6e-3}, note="y")
+    assert stored.version == "3.1.0" and stored.particle_model.assembly == "gapped"
     assert lib.resolve(POT).particle_model.assembly == "gapped"
 
 

@@ -38,12 +38,14 @@ def write_derived(tmp_path, **changes):
 def test_list_text_and_json(run):
     out = run("list").output
     assert re.search(rf"^{POT}@1.0.0\s+builtin\s+ad9452a9e05c$", out, re.M)  # not the latest any more
-    assert re.search(rf"^{POT}@2.0.0\s+builtin\s+[0-9a-f]{{12}}\s+\(latest\)$", out, re.M)
+    assert re.search(rf"^{POT}@2.0.0\s+builtin\s+c41a3825302b$", out, re.M)
+    assert re.search(rf"^{POT}@3.0.0\s+builtin\s+[0-9a-f]{{12}}\s+\(latest\)$", out, re.M)
     data = json.loads(run("list", "--json").output)
     assert {(c["name"], c["version"], c["origin"]) for c in data["cards"]} == {
         ("q235-steel", "1.0.0", "builtin"),
         (POT, "1.0.0", "builtin"),
         (POT, "2.0.0", "builtin"),
+        (POT, "3.0.0", "builtin"),
     }
     assert data["problems"] == [] and data["library"] == str(run.lib_dir)
 
