@@ -28,15 +28,30 @@ CHUNK_PARTICLES particles (x 3), which suits reading one output or one particle'
 stored one of two ways (root attribute `particle_storage`):
 
 - "full": the frames' own values (float64 from the engine), unrounded.
-- "compact": float32, each float64 value rounded to the nearest multiple of COMPACT_QUANTUM: position
-  2^-18 m = 3.8 um (R/260 at R = 1 mm), velocity 2^-7 m/s = 7.8 mm/s, angular velocity 4 rad/s
-  (4 mm/s of surface speed at R = 1 mm); the error is at most half a step. The file comes out about
-  6x smaller than "full" (what is left is mostly the particles' vibration, which does not compress).
-  Values that arrive as float32 are stored as they are.
+- "compact": each float64 value rounded to the nearest multiple of a power-of-two step that follows
+  the scene (`compact_quanta`, rule QUANTUM_RULE): with R the smallest particle radius, dt the time step
+  and V the speed scale (the fastest initial particle, surface (|w| R) or wall speed, and the free-fall
+  speed sqrt(2 a L) across the scene, a the largest acceleration the external forces give a free
+  particle and L the diagonal of the box around the particles and walls, at least 2 R_max; at least
+  SPEED_FLOOR), the steps are at most
+      position          POSITION_FRACTION x min(R, V dt)   (V dt: the fastest particle's travel in a
+                                                           step; a contact or bond oscillation that dt
+                                                           resolves, >= 20 steps a period, has an
+                                                           amplitude >= 3 v dt at the speed v)
+      velocity          VELOCITY_FRACTION x V
+      angular velocity  ANGULAR_FRACTION x V / R
+  so the error is at most half a step: 1/128 of min(R, V dt), 1/32768 of V, 1/2048 of V / R. Stored as
+  float32, which holds the rounded values exactly while |value| / step < 2^24; a position series whose
+  scene box (widened by L) does not fit is stored float64 (its low mantissa bytes are zero, so it still
+  compresses). The default pot's file is 4.3x smaller than "full" (what is left is mostly the particles'
+  vibration, which does not compress). Values that arrive as float32 are stored as they are.
 
 Each particle series states its precision in attributes: `quantum` (the rounding step, SI; 0 when not
-rounded), `max_error` (the largest |stored - computed| over the file, SI) and `precision` (the same in
-words). Schema version 1 (no compression, no precision attributes) reads the same way.
+rounded), `max_error` (the largest |stored - computed| over the file, SI), `scale` (the scale the step
+follows, SI), `relative_error` (max_error / scale) and `precision` (the same in words); the root holds
+`quantum_rule` (text) and `particle_scales` (JSON: radius_min, time_step, speed, length, angular
+speed). Schema version 1 (no compression, no precision attributes) and schema 2 files written with the
+fixed steps of earlier versions (2^-18 m, 2^-7 m/s, 4 rad/s; no scale attributes) read the same way.
 
 Root attributes: schema_version, spec (JSON), cards (JSON), package_version, time_step (s), created
 (UTC ISO 8601), complete, output_count, particle_storage, final_time (s), step_count,
@@ -61,8 +76,18 @@ import numpy as np
 from workbench import __version__
 
 SCHEMA_VERSION = 2
-#: the particle series: compact storage rounds float64 values to these steps (SI) and stores float32
-COMPACT_QUANTUM = {"position": 2.0**-18, "velocity": 2.0**-7, "angular_velocity": 4.0}
+#: compact storage: the step of each particle series is the largest power of two at most these
+#: fractions of the scene's scales (see the module docstring and `compact_quanta`)
+POSITION_FRACTION = 2.0**-6
+VELOCITY_FRACTION = 2.0**-14
+ANGULAR_FRACTION = 2.0**-10
+#: m/s, the least speed scale (a scene at rest with no forces)
+SPEED_FLOOR = 1e-3
+QUANTUM_RULE = (
+    "power-of-two steps: position <= 2^-6 min(R_min, V dt), velocity <= 2^-14 V, angular velocity "
+    "<= 2^-10 V / R_min; V = max(initial particle speeds, |w| R, wall speeds, sqrt(2 a L), 1 mm/s), "
+    "a the largest external acceleration of a free particle, L the scene box diagonal (>= 2 R_max)"
+)
 PARTICLE_SERIES = ("position", "velocity", "angular_velocity")
 #: gzip level of every compressed dataset (4: within 5 % of level 9's size at a third of its time)
 GZIP_LEVEL = 4
@@ -145,6 +170,113 @@ def _compression(data: np.ndarray) -> dict[str, Any]:
     return dict(_GZIP)
 
 
+def _pow2_at_most(value: float) -> float:
+    """The largest power of two <= value (value > 0, finite)."""
+    _, exponent = np.frexp(value)
+    return float(np.ldexp(1.0, int(exponent) - 1))
+
+
+def _wall_extent_and_speed(model: Any) -> tuple[list[np.ndarray], float]:
+    """Points (k, 3) of the model's walls (plane points, mesh vertices at t = 0), m, and their fastest
+    speed, m/s."""
+    points, speed = [], 0.0
+    for w in getattr(model, "walls", None) or []:
+        if getattr(w, "kind", None) == "plane":
+            if w.point is not None:
+                points.append(np.asarray(w.point, float).reshape(1, 3))
+            if w.velocity is not None:
+                speed = max(speed, float(np.linalg.norm(w.velocity)))
+        else:
+            vertices = w.vertices
+            if getattr(w, "motion", None) is not None:
+                vertices, vel = w.motion(0.0)
+                speed = max(speed, float(np.linalg.norm(np.asarray(vel, float), axis=1).max()))
+            if vertices is not None and len(vertices):
+                points.append(np.asarray(vertices, float).reshape(-1, 3))
+    return points, speed
+
+
+def particle_scales(model: Any, time_step: float, frame: Any = None) -> dict[str, float]:
+    """The scene's scales that the compact steps follow (see the module docstring), SI:
+    radius_min (m), time_step (s), speed V (m/s), length min(R_min, V dt) (m), angular_speed V / R_min
+    (rad/s), and position_bound (m), the largest |coordinate| expected (the scene box widened by its
+    diagonal). model: the engine model (its initial state, walls and external forces); a model without
+    them (a plain namespace with particle_radius) takes the state of ``frame``."""
+    radius = _numpy(model.particle_radius).astype(np.float64).reshape(-1)
+    n = len(radius)
+    if n == 0:
+        return {
+            "radius_min": 0.0,
+            "time_step": float(time_step),
+            "speed": SPEED_FLOOR,
+            "length": 0.0,
+            "angular_speed": 0.0,
+            "position_bound": 0.0,
+        }
+    r_min, r_max = float(radius.min()), float(radius.max())
+
+    def state(model_name: str, frame_name: str) -> np.ndarray:
+        value = getattr(model, model_name, None)
+        if value is None and frame is not None:
+            value = getattr(frame, frame_name, None)
+        return np.zeros((n, 3)) if value is None else _numpy(value).astype(np.float64).reshape(n, 3)
+
+    x0 = state("initial_position", "particle_position")
+    v0 = state("initial_velocity", "particle_velocity")
+    w0 = state("initial_angular_velocity", "particle_angular_velocity")
+    wall_points, wall_speed = _wall_extent_and_speed(model)
+    pts = np.concatenate([x0, *wall_points])
+    finite = np.isfinite(pts).all(axis=1)
+    pts = pts[finite] if finite.any() else np.zeros((1, 3))
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    diagonal = max(float(np.linalg.norm(hi - lo)), 2.0 * r_max)
+    accel = 0.0
+    force = getattr(model, "external_force", None)
+    mass = getattr(model, "particle_mass", None)
+    if force is not None and mass is not None:
+        free = ~np.asarray(getattr(model, "particle_kinematic", np.zeros(n, bool)), bool)
+        if free.any():
+            a = np.linalg.norm(np.asarray(force, float)[free], axis=1) / np.asarray(mass, float)[free]
+            accel = float(np.nanmax(a))
+    speeds = [
+        float(np.nanmax(np.linalg.norm(v0, axis=1))),
+        float(np.nanmax(np.linalg.norm(w0, axis=1) * radius)),
+        wall_speed,
+        float(np.sqrt(2.0 * accel * diagonal)),
+        SPEED_FLOOR,
+    ]
+    speed = max(s for s in speeds if np.isfinite(s))
+    dt = float(time_step)
+    length = min(r_min, speed * dt) if np.isfinite(dt) and dt > 0 else r_min
+    return {
+        "radius_min": r_min,
+        "time_step": dt,
+        "speed": speed,
+        "length": length,
+        "angular_speed": speed / r_min,
+        "position_bound": float(np.abs(np.stack([lo, hi])).max()) + diagonal,
+    }
+
+
+def compact_quanta(scales: dict[str, float]) -> dict[str, float]:
+    """The rounding step (SI) of each particle series for ``particle_scales`` (0: not rounded, for a
+    scene without particles)."""
+    out = {}
+    for key, scale, fraction in (
+        ("position", scales["length"], POSITION_FRACTION),
+        ("velocity", scales["speed"], VELOCITY_FRACTION),
+        ("angular_velocity", scales["angular_speed"], ANGULAR_FRACTION),
+    ):
+        out[key] = _pow2_at_most(fraction * scale) if scale > 0 and np.isfinite(scale) else 0.0
+    return out
+
+
+#: the scale each particle series' step follows (a key of `particle_scales`)
+_SCALE_OF = {"position": "length", "velocity": "speed", "angular_velocity": "angular_speed"}
+#: float32 holds k x step exactly for |k| < 2^24
+_FLOAT32_EXACT = 2.0**24
+
+
 class _Series:
     """One dataset that grows along its first axis, written in whole chunks: rows wait in memory until
     a chunk's worth has come (or `flush`), so each chunk is compressed once."""
@@ -168,12 +300,14 @@ class _Series:
         self.rows.clear()
 
 
-def _precision_text(key: str, dtype: np.dtype, quantum: float, max_error: float) -> str:
+def _precision_text(key: str, dtype: np.dtype, quantum: float, max_error: float, scale: float) -> str:
     unit = _UNITS[key]
     if quantum > 0.0:
+        name = {"position": "min(R_min, V dt)", "velocity": "V", "angular_velocity": "V / R_min"}[key]
         return (
-            f"float32, rounded to multiples of {quantum:.4g} {unit}; "
-            f"largest error in this file {max_error:.3g} {unit}"
+            f"{np.dtype(dtype).name}, rounded to multiples of {quantum:.4g} {unit}; "
+            f"largest error in this file {max_error:.3g} {unit} = {max_error / scale:.3g} of "
+            f"{name} = {scale:.4g} {unit}"
         )
     return f"{np.dtype(dtype).name}, as computed (not rounded)"
 
@@ -188,8 +322,10 @@ class ResultWriter:
     `bond_pairs`, `wall_names`). spec_json / cards_json: the resolved spec and material cards (JSON text
     or JSON-able objects). extra_attrs: more root attributes. time_step: s, taken from the simulation at
     `on_start` when not given. triangle_impulse: also store per-triangle impulses of mesh walls.
-    compact: store the particle series float32 rounded to COMPACT_QUANTUM (see the module docstring);
-    False keeps the frames' values (float64 from the engine). Everything else is exact either way.
+    compact: round the particle series to steps that follow the scene (`particle_scales`,
+    `compact_quanta`; the module docstring states the rule) and store them float32 where that holds
+    them exactly; False keeps the frames' values (float64 from the engine). Everything else is exact
+    either way.
 
     Time series grow in whole compressed chunks (a chunk's rows wait in memory, at most about 16 MB
     per series), so long runs stream to disk."""
@@ -217,6 +353,9 @@ class ResultWriter:
         self._series_by_name: dict[str, _Series] = {}
         self._quantum: dict[str, float] = {}
         self._max_error: dict[str, float] = {}
+        self._model = model
+        self._time_step = time_step
+        self.scales: dict[str, float] | None = None  # particle_scales, set at the first output
         self.radius = _numpy(model.particle_radius).astype(np.float64)
         self.mass = _numpy(getattr(model, "particle_mass", np.full(self.radius.shape, np.nan)))
         pairs = getattr(model, "bond_pairs", None)
@@ -301,16 +440,35 @@ class ResultWriter:
         self._series_by_name[name] = _Series(ds, block)
         return ds
 
+    def _scene_scales(self, frame: Any) -> dict[str, float]:
+        """`particle_scales` of the model at the run's time step; recorded in the root attributes."""
+        dt = self._time_step
+        if dt is None:
+            dt = float(self._file.attrs["time_step"])
+        if not np.isfinite(dt):
+            dt = float(getattr(self._model, "time_step", np.nan))
+        scales = particle_scales(self._model, dt, frame)
+        _set_attrs(self._file, {"quantum_rule": QUANTUM_RULE, "particle_scales": scales})
+        return scales
+
     def _particle_series(self, key: str, dtype: Any) -> None:
         n = len(self.radius)
         dtype = np.dtype(dtype)
-        stored = np.dtype(np.float32) if self.compact or dtype == np.float32 else dtype
+        rounded = self.compact and dtype != np.float32
+        q = compact_quanta(self.scales)[key] if rounded else 0.0
+        stored = dtype
+        if rounded or dtype == np.float32:
+            stored = np.dtype(np.float32)
+            if key == "position" and q > 0 and self.scales["position_bound"] / q >= _FLOAT32_EXACT:
+                stored = np.dtype(np.float64)  # float32 would round the far positions further
         rows = max(1, min(CHUNK_ROWS, _BUFFER_BYTES // max(1, n * 3 * stored.itemsize)))
         chunks = (rows, max(1, min(n, CHUNK_PARTICLES)), 3)
         ds = self._series(f"particles/{key}", (n, 3), stored, chunks=chunks)
-        self._quantum[key] = COMPACT_QUANTUM[key] if self.compact and dtype != np.float32 else 0.0
+        self._quantum[key] = q
         self._max_error[key] = 0.0
-        ds.attrs["quantum"] = self._quantum[key]
+        ds.attrs["quantum"] = q
+        if rounded:
+            ds.attrs["scale"] = self.scales[_SCALE_OF[key]]
 
     def _check_row(self, name: str, value: np.ndarray) -> None:
         expected = self._series_by_name[name].ds.shape[1:]
@@ -329,7 +487,7 @@ class ResultWriter:
         q = self._quantum[key]
         if q > 0.0:
             exact = value.astype(np.float64, copy=False)
-            stored = (np.round(exact / q) * q).astype(np.float32)
+            stored = (np.round(exact / q) * q).astype(self._series_by_name[name].ds.dtype)
             error = np.abs(stored - exact)
             finite = np.isfinite(error)
             if finite.any():
@@ -341,6 +499,8 @@ class ResultWriter:
 
     def on_start(self, sim: Any) -> None:
         self._file.attrs["time_step"] = float(sim.time_step)
+        if self._time_step is None:
+            self._time_step = float(sim.time_step)
 
     def on_output(self, frame: Any) -> None:
         """Append one output row from an engine `Frame`."""
@@ -348,6 +508,8 @@ class ResultWriter:
             raise RuntimeError(f"{self.path}: the writer is closed")
         state = {key: _numpy(getattr(frame, f"particle_{key}")) for key in PARTICLE_SERIES}
         if self._count == 0:
+            if self.compact:
+                self.scales = self._scene_scales(frame)
             for key, data in state.items():
                 self._particle_series(key, data.dtype if data.dtype.kind == "f" else np.float64)
             if self._triangles:
@@ -415,6 +577,8 @@ class ResultWriter:
             return self.path
         try:
             if self._count == 0:
+                if self.compact:
+                    self.scales = self._scene_scales(None)
                 for key in PARTICLE_SERIES:
                     self._particle_series(key, np.float64)
             for series in self._series_by_name.values():
@@ -422,8 +586,11 @@ class ResultWriter:
             for key in PARTICLE_SERIES:
                 ds = self._file[f"particles/{key}"]
                 ds.attrs["max_error"] = self._max_error[key]
+                scale = float(ds.attrs.get("scale", 0.0))
+                if scale > 0:
+                    ds.attrs["relative_error"] = self._max_error[key] / scale
                 ds.attrs["precision"] = _precision_text(
-                    key, ds.dtype, self._quantum[key], self._max_error[key]
+                    key, ds.dtype, self._quantum[key], self._max_error[key], scale
                 )
             self._file.attrs["complete"] = True
             self._file.close()
@@ -487,6 +654,21 @@ class Group:
     groups: dict[str, Group] = field(default_factory=dict)
 
 
+class ParticlePrecision(dict):
+    """Per particle series ("position", "velocity", "angular_velocity"): the largest |stored - computed|
+    in the file, SI (0: exact), as a dict; and, for files whose steps follow the scene, `quantum` (the
+    steps), `scale` (the scale each step follows), `relative` (error / scale), `scales`
+    (`particle_scales`) and `rule` (QUANTUM_RULE as written); empty where the file has none."""
+
+    def __init__(self, errors, quantum=None, scale=None, scales=None, rule=""):
+        super().__init__(errors)
+        self.quantum = dict(quantum or {})
+        self.scale = dict(scale or {})
+        self.relative = {k: self[k] / v for k, v in self.scale.items() if v > 0}
+        self.scales = dict(scales or {})
+        self.rule = str(rule)
+
+
 @dataclass
 class Results:
     """A validated result file in memory. Particle time series are None when read with particles=False;
@@ -510,8 +692,9 @@ class Results:
     time_step: float
     attrs: dict[str, Any]
     groups: dict[str, Group]
-    #: per particle series ("position", ...): the largest |stored - computed| in the file, SI (0: exact)
-    particle_precision: dict[str, float] = field(default_factory=dict)
+    #: per particle series ("position", ...): the largest |stored - computed| in the file, SI (0: exact),
+    #: with the steps, scales and relative errors (`ParticlePrecision`)
+    particle_precision: ParticlePrecision = field(default_factory=lambda: ParticlePrecision({}))
 
     @property
     def output_count(self) -> int:
@@ -530,6 +713,8 @@ def _dataset(f: h5py.File, path: Path, name: str, shape: tuple[int | None, ...],
         e is not None and e != a for e, a in zip(shape, ds.shape, strict=True)
     ):
         raise ResultsError(path, f"dataset /{name} has shape {list(ds.shape)}, expected {expected}")
+    if ds.dtype.kind not in "biuf":  # every contract dataset holds numbers (or booleans)
+        raise ResultsError(path, f"dataset /{name} holds {ds.dtype}, expected numbers")
     if not load:
         return None
     try:
@@ -568,7 +753,7 @@ def read_results(path: str | Path, particles: bool = True) -> Results:
             return _read(f, path, particles)
     except ResultsError:
         raise
-    except (OSError, KeyError, RuntimeError) as exc:
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
         raise ResultsError(path, f"damaged file: {exc}") from None
 
 
@@ -593,6 +778,10 @@ def _read(f: h5py.File, path: Path, particles: bool) -> Results:
             f"schema version {version} is newer than this workbench reads "
             f"({SCHEMA_VERSION}); upgrade transplanter-workbench",
         )
+    try:
+        time_step = float(attrs["time_step"])
+    except (TypeError, ValueError):
+        raise ResultsError(path, f"attribute time_step is {attrs['time_step']!r}, not a number") from None
     if not bool(attrs.get("complete", False)):
         raise ResultsError(path, "the run that wrote this file did not finish (attribute complete is false)")
     try:
@@ -608,7 +797,14 @@ def _read(f: h5py.File, path: Path, particles: bool) -> Results:
     mass = _dataset(f, path, "particles/mass", (n,))
     state = {key: _dataset(f, path, f"particles/{key}", (t, n, 3), load=particles) for key in PARTICLE_SERIES}
     # schema 1 stored the frames' values as they were; schema 2 states the error of each series
-    precision = {key: float(f[f"particles/{key}"].attrs.get("max_error", 0.0)) for key in PARTICLE_SERIES}
+    series_attrs = {key: f[f"particles/{key}"].attrs for key in PARTICLE_SERIES}
+    precision = ParticlePrecision(
+        {key: float(a.get("max_error", 0.0)) for key, a in series_attrs.items()},
+        quantum={key: float(a.get("quantum", 0.0)) for key, a in series_attrs.items()},
+        scale={key: float(a["scale"]) for key, a in series_attrs.items() if "scale" in a},
+        scales=attrs.get("particle_scales") if isinstance(attrs.get("particle_scales"), dict) else {},
+        rule=attrs.get("quantum_rule", ""),
+    )
     walls: dict[str, WallResult] = {}
     if "walls" not in f:
         raise ResultsError(path, "group /walls is missing")
@@ -652,7 +848,7 @@ def _read(f: h5py.File, path: Path, particles: bool) -> Results:
         spec=spec,
         cards=cards,
         package_version=str(attrs["package_version"]),
-        time_step=float(attrs["time_step"]),
+        time_step=time_step,
         attrs=attrs,
         groups=groups,
         particle_precision=precision,

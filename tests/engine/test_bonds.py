@@ -35,18 +35,17 @@ def _pair(device, gap, velocity=None, angular_velocity=None, kinematic=None, str
 
 
 @pytest.mark.parametrize("gap", [0.2 * R, 1.0 * R])
-def test_axial_oscillation_period(device, gap):
+def test_axial_oscillation_period(device, gap, trace):
     # gap 0.2 R: the pair is also in the Verlet list (skin 0.6 R); gap 1.0 R: it is beyond its reach
     sim = _pair(device, gap=gap, velocity=[[-1e-3, 0, 0], [1e-3, 0, 0]])
     assert (sim.nbr_count.numpy()[0] == 1) == (gap < 0.6 * R)
     period = 2 * math.pi * math.sqrt((MASS / 2) / (KN * AREA))
     assert sim.time_step <= period / 20  # the automatic step honours the bond period
-    sep = []
+    tr = trace(sim)
     for _ in range(int(3 * period / sim.time_step)):
-        sim.step()
-        p = sim.position.numpy()
-        sep.append(p[1, 0] - p[0, 0])
-    sep = np.array(sep) - (2 * R + gap)
+        tr.step()
+    p = tr.read().position
+    sep = p[:, 1, 0] - p[:, 0, 0] - (2 * R + gap)
     # upward zero crossings of the stretch, interpolated linearly within a step
     k = np.where((sep[:-1] < 0) & (sep[1:] >= 0))[0]
     t = (k + sep[k] / (sep[k] - sep[k + 1])) * sim.time_step
@@ -104,7 +103,7 @@ def test_bending_break_moment(device):
     assert m_break == pytest.approx(sigma_c * BEND / RB, rel=2 * dt / t_break)
 
 
-def test_cantilever_tip_deflection_matches_beam_theory(device):
+def test_cantilever_tip_deflection_matches_beam_theory(device, trace):
     n_bonds, gap, force, rb = 4, 0.1 * R, 1e-4, R  # -, m, N at the tip, bond radius m
     length = 2 * R + gap  # bond length L (no Hertz contact): E_eff = k_n L, I = pi R_B^4 / 4
     inertia_b, area = math.pi * rb**4 / 4, math.pi * rb**2
@@ -133,10 +132,10 @@ def test_cantilever_tip_deflection_matches_beam_theory(device):
     # -1/(4 N^2), plus the shear term
     shear = n_bonds * force / (KT * area) / euler_bernoulli
     assert discrete / euler_bernoulli - 1 == pytest.approx(-1 / (4 * n_bonds**2) + shear, rel=1e-9)
-    tip = []
+    tr = trace(sim)
     for _ in range(40):
-        sim.step(1000)
-        tip.append(sim.position.numpy()[-1, 2])
+        tr.step(1000)
+    tip = tr.read().position[:, -1, 2]
     # at rest to 1e-4 over the last 5000 steps; small-deflection (tip rotation ~1e-3 rad) beam: 0.5 %
     assert abs(tip[-1] - tip[-6]) < 1e-4 * abs(tip[-1])
     assert tip[-1] == pytest.approx(discrete, rel=0.005)

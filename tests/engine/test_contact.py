@@ -34,30 +34,28 @@ def test_free_fall_matches_semi_implicit_euler_and_parabola(device):
     assert frames[-1].particle_velocity[0, 2] == pytest.approx(1.0 - 9.81 * t, rel=1e-12)
 
 
-def _record_impact(sim, steps):
-    force, gap = [], []
+def _record_impact(tr, steps):
     for _ in range(steps):
-        sim.step()
-        force.append(np.linalg.norm(sim.wall_force.numpy()[0]))
-        gap.append(sim.position.numpy()[0, 2])
-    return np.array(force), np.array(gap)
+        tr.step()
+    d = tr.read()
+    return np.linalg.norm(d.wall_force[:, 0], axis=1), d.position[:, 0, 2], d
 
 
-def test_elastic_hertz_impact_on_plane(device):
+def test_elastic_hertz_impact_on_plane(device, trace):
     v = 1.0
     t_c, delta, f_max = hertz_contact(MASS, R, E_STAR_WALL, v)
     dt = t_c / 500  # contact time resolved to 0.2 %, peak force and overlap sampled to ~(pi/500)^2
     sim = sphere_on_wall(device, (0.0, 0.0, -v), height=R, time_step=dt)
-    force, z = _record_impact(sim, 700)
+    force, z, d = _record_impact(trace(sim), 700)
     in_contact = force > 0
     assert in_contact.sum() * dt == pytest.approx(t_c, rel=0.01)
     assert force.max() == pytest.approx(f_max, rel=0.01)
     assert (R - z.min()) == pytest.approx(delta, rel=0.01)
     # elastic: the rebound speed equals the impact speed (energy error of the symplectic scheme is O(dt^2))
-    assert sim.velocity.numpy()[0, 2] == pytest.approx(v, rel=1e-3)
+    assert d.velocity[-1, 0, 2] == pytest.approx(v, rel=1e-3)
 
 
-def test_elastic_hertz_impact_sphere_sphere(device):
+def test_elastic_hertz_impact_sphere_sphere(device, trace):
     v = 1.0  # closing speed
     e_star = 1 / (2 * (1 - SOFT["poisson_ratio"] ** 2) / E)
     t_c, delta, f_max = hertz_contact(MASS / 2, R / 2, e_star, v)
@@ -66,19 +64,18 @@ def test_elastic_hertz_impact_sphere_sphere(device):
     m = b.add_material("m", **SOFT)
     b.set_interaction(m, m, restitution=1.0, static_friction=0.0)
     b.add_spheres([[-R, 0, 0], [R, 0, 0]], R, m, velocity=[[v / 2, 0, 0], [-v / 2, 0, 0]])
-    sim = Simulation(b.finalize(device, EngineOptions(time_step=dt)))
-    force, gap = [], []
+    tr = trace(Simulation(b.finalize(device, EngineOptions(time_step=dt))))
+    tr.output()
     for _ in range(700):
-        v_before = sim.velocity.numpy()[0, 0]
-        sim.step()
-        force.append(MASS * (sim.velocity.numpy()[0, 0] - v_before) / dt)  # F = m dv/dt of sphere 0
-        p = sim.position.numpy()
-        gap.append(p[1, 0] - p[0, 0])
-    force, gap = -np.array(force), np.array(gap)
-    assert (force > 0).sum() * dt == pytest.approx(t_c, rel=0.01)
-    assert force.max() == pytest.approx(f_max, rel=0.01)
+        tr.step()
+    d = tr.read()
+    force = -MASS * np.diff(d.velocity[:, 0, 0]) / dt  # F = m dv/dt of sphere 0
+    gap = d.position[1:, 1, 0] - d.position[1:, 0, 0]
+    if tr.exact:  # a per-step velocity difference (1.6 mm/s at the peak) is below a stored file's step
+        assert (force > 0).sum() * dt == pytest.approx(t_c, rel=0.01)
+        assert force.max() == pytest.approx(f_max, rel=0.01)
     assert (2 * R - gap.min()) == pytest.approx(delta, rel=0.01)
-    assert sim.velocity.numpy()[:, 0] == pytest.approx([-v / 2, v / 2], rel=1e-3)
+    assert d.velocity[-1, :, 0] == pytest.approx([-v / 2, v / 2], rel=1e-3)
 
 
 def _ode_restitution(e, no_attraction, v0=1.0):
@@ -108,14 +105,16 @@ E_VALUES = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
 
 
 @pytest.mark.parametrize("damping", ["edem", "no_attraction"])
-def test_realised_restitution_matches_ode(device, damping):
+def test_realised_restitution_matches_ode(device, damping, trace):
     t_c, _, _ = hertz_contact(MASS, R, E_STAR_WALL, 1.0)
     dt = t_c / 400
     realised, reference = [], []
     for e in E_VALUES:
         sim = sphere_on_wall(device, (0.0, 0.0, -1.0), restitution=e, height=R, time_step=dt, damping=damping)
+        tr = trace(sim)
         until_separated(sim, 20 * t_c)
-        realised.append(sim.velocity.numpy()[0, 2])
+        tr.output()
+        realised.append(tr.read().velocity[-1, 0, 2])
         reference.append(_ode_restitution(e, damping == "no_attraction"))
     # first-order integrator: error O(dt / t_c) = 1/400 of the rebound speed; allow 4x that
     np.testing.assert_allclose(realised, reference, rtol=0.01, atol=0.0)
@@ -127,7 +126,7 @@ def test_realised_restitution_matches_ode(device, damping):
         assert all(r > e for r, e in zip(reference, E_VALUES, strict=True))
 
 
-def test_oblique_impact_gross_sliding_matches_impulse_theory(device):
+def test_oblique_impact_gross_sliding_matches_impulse_theory(device, trace):
     vt, vn, mu = 1.0, 0.5, 0.2
     stiff = dict(SOFT, shear_modulus=1e9)  # overlap 0.3 % of R, so the lever arm is R to that accuracy
     e_star = 1 / (2 * (1 - stiff["poisson_ratio"] ** 2) / (2 * stiff["shear_modulus"] * 1.3))
@@ -143,9 +142,11 @@ def test_oblique_impact_gross_sliding_matches_impulse_theory(device):
         damping="no_attraction",
     )
     assert vt > 3.5 * mu * (1 + 0.5) * vn * 1.2  # gross sliding throughout the contact
+    tr = trace(sim)
     until_separated(sim, 20 * t_c)
-    v = sim.velocity.numpy()[0]
-    w = sim.angular_velocity.numpy()[0]
+    tr.output()
+    d = tr.read()
+    v, w = d.velocity[-1, 0], d.angular_velocity[-1, 0]
     e_r = v[2] / vn  # realised normal restitution; tangential impulse = mu x normal impulse
     assert v[0] == pytest.approx(vt - mu * (1 + e_r) * vn, rel=0.005)
     # angular impulse J_t R / I with I = 2/5 m R^2; arm R - delta, delta / R ~ 0.3 %
@@ -158,7 +159,7 @@ def _resting_height():
     return R - delta0
 
 
-def test_sliding_sphere_ends_rolling_at_five_sevenths(device):
+def test_sliding_sphere_ends_rolling_at_five_sevenths(device, trace):
     v0, mu = 0.1, 0.3
     sim = sphere_on_wall(
         device,
@@ -170,16 +171,17 @@ def test_sliding_sphere_ends_rolling_at_five_sevenths(device):
         rolling="none",
     )
     t_roll = 2 * v0 / (7 * mu * 9.81)  # 9.7 ms
-    sim.run(1.5 * t_roll, t_roll)
-    v = sim.velocity.numpy()[0, 0]
-    w = sim.angular_velocity.numpy()[0, 1]
+    tr = trace(sim)
+    tr.run(1.5 * t_roll, t_roll)
+    d = tr.read()
+    v, w = d.velocity[-1, 0, 0], d.angular_velocity[-1, 0, 1]
     # after the stick transition the tangential spring rings at ~1e-3 of v0 (damped with e = 0.5)
     assert v == pytest.approx(5 / 7 * v0, rel=0.005)
     assert w * R == pytest.approx(v, rel=0.005)
 
 
 @pytest.mark.parametrize("rolling", ["edem", "rvd"])
-def test_rolling_friction_constant_deceleration(device, rolling):
+def test_rolling_friction_constant_deceleration(device, rolling, trace):
     v0, mu_r = 0.1, 0.05
     sim = sphere_on_wall(
         device,
@@ -192,11 +194,13 @@ def test_rolling_friction_constant_deceleration(device, rolling):
         height=_resting_height(),
         rolling=rolling,
     )
-    sim.run(0.002, 0.002)
-    t1, v1 = sim.time, sim.velocity.numpy()[0, 0]
-    sim.run(0.01, 0.01)
-    t2, v2 = sim.time, sim.velocity.numpy()[0, 0]
+    tr = trace(sim)
+    tr.run(0.002, 0.002)  # outputs at 0 and t1
+    tr.run(0.01, 0.01)  # at t1 again and t2
+    d = tr.read()
+    t1, v1 = d.time[1], d.velocity[1, 0, 0]
+    t2, v2 = d.time[-1], d.velocity[-1, 0, 0]
     # torque mu_r F_n R on a sphere rolling without slip: a = mu_r g R^2 / (R^2 + I/m) = 5/7 mu_r g
     # (R* = R for a wall, so RVD gives the same); the arm R - delta differs from R by 2e-4
     assert (v1 - v2) / (t2 - t1) == pytest.approx(5 / 7 * mu_r * 9.81, rel=0.01)
-    assert sim.angular_velocity.numpy()[0, 1] * R == pytest.approx(v2, rel=0.005)
+    assert d.angular_velocity[-1, 0, 1] * R == pytest.approx(v2, rel=0.005)

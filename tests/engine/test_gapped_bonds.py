@@ -45,18 +45,14 @@ def _axial(u0):
     return [[-u0 / 2, 0.0, 0.0], [u0 / 2, 0.0, 0.0]]
 
 
-def _record(sim, steps):
+def _record(tr, steps):
     """Positions and velocities (steps + 1, 2, 3), angular velocities likewise, and bond intact (steps + 1,)
-    after 0 .. steps steps."""
-    x, v, w, intact = [], [], [], []
-    for k in range(steps + 1):
-        if k:
-            sim.step()
-        x.append(sim.position.numpy().copy())
-        v.append(sim.velocity.numpy().copy())
-        w.append(sim.angular_velocity.numpy().copy())
-        intact.append(bool(sim.bond_intact.numpy()[0]))
-    return np.array(x), np.array(v), np.array(w), np.array(intact)
+    after 0 .. steps steps of the trace's simulation, as the trace reads them."""
+    tr.output()
+    for _ in range(steps):
+        tr.step()
+    d = tr.read()
+    return d.position, d.velocity, d.angular_velocity, d.bond_intact[:, 0]
 
 
 def _bond_only(u0, dt, k):
@@ -86,7 +82,7 @@ def _hertz(d, d_rate, restitution):
     )
 
 
-def test_gapped_pair_oscillates_on_the_bond_alone(device):
+def test_gapped_pair_oscillates_on_the_bond_alone(device, trace):
     # amplitude 0.8 of the gap: the pair swings to within 0.2 GAP of touching, never closer
     u0 = -0.8 * GAP * OMEGA
     steps_per_period = 400
@@ -94,15 +90,17 @@ def test_gapped_pair_oscillates_on_the_bond_alone(device):
     h = OMEGA * dt
     sim = _pair(device, dt, _axial(u0))
     assert sim.nbr_count.numpy()[0] == 1  # the pair is in the Verlet list: Hertz is evaluated, and is zero
-    x, v, _, intact = _record(sim, 4 * steps_per_period)
+    tr = trace(sim)
+    x, v, _, intact = _record(tr, 4 * steps_per_period)
     sep, u = x[:, 1, 0] - x[:, 0, 0], v[:, 1, 0] - v[:, 0, 0]
     amplitude = abs(u0) / OMEGA
     assert intact.all() and sep.min() > 2 * R + 0.19 * GAP
     # no force but the bond's: the engine follows the scheme's closed form to rounding (2e-14 of it here)
     k = np.arange(len(sep))
     s_ref, u_ref = _bond_only(u0, dt, k)
-    np.testing.assert_allclose(sep, s_ref, rtol=0, atol=1e-9 * amplitude)
-    np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-9 * abs(u0))
+    if tr.exact:  # to the scheme's rounding: the engine's own state only
+        np.testing.assert_allclose(sep, s_ref, rtol=0, atol=1e-9 * amplitude)
+        np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-9 * abs(u0))
     # against the continuous spring (h = omega dt): the scheme's period 2 pi dt / theta is shorter by
     # h^2 / 24 and its amplitude v0 dt / sin(theta) larger by h^2 / 8; sampled extremes miss by <= h^2 / 8
     c = sep - (S0 - u0 * dt)  # the bond holds the pair at its formation distance, shifted by u0 dt
@@ -148,7 +146,7 @@ def _stiffest_step(d_max, dt):
 
 
 @pytest.mark.parametrize("skin", [None, 0.15 * R], ids=["in-list", "found-by-rebuild"])
-def test_gap_closes_and_hertz_adds_to_the_bond(device, skin):
+def test_gap_closes_and_hertz_adds_to_the_bond(device, trace, skin):
     # the bond alone would swing 1.3 gaps (v0 / omega = 0.26 mm) and overlap the spheres by 58 um
     u0 = -5.0
     steps_per_period = 1000
@@ -157,7 +155,8 @@ def test_gap_closes_and_hertz_adds_to_the_bond(device, skin):
     # skin 0.15 R < gap 0.2 R: the pair starts outside the Verlet list; a rebuild must find it in time
     assert sim.nbr_count.numpy()[0] == (1 if skin is None else 0)
     steps = int(1.25 * steps_per_period)  # two contacts
-    x, _, _, intact = _record(sim, steps)
+    tr = trace(sim)
+    x, _, _, intact = _record(tr, steps)
     sep = x[:, 1, 0] - x[:, 0, 0]
     t = np.arange(steps + 1) * dt
     assert intact.all()
@@ -166,8 +165,9 @@ def test_gap_closes_and_hertz_adds_to_the_bond(device, skin):
     # omega (1 for sampling, |u0| dt / |s'| - dt = 0.6 for the formation step's shift of the rest length)
     k_c = int(np.argmax(sep < 2 * R))
     s_bond, _ = _bond_only(u0, dt, np.arange(steps + 1))
-    np.testing.assert_allclose(sep[: k_c + 1], s_bond[: k_c + 1], rtol=0, atol=1e-9 * GAP)
-    assert k_c == int(np.argmax(s_bond < 2 * R))
+    if tr.exact:  # to the scheme's rounding: the engine's own state only
+        np.testing.assert_allclose(sep[: k_c + 1], s_bond[: k_c + 1], rtol=0, atol=1e-9 * GAP)
+        assert k_c == int(np.argmax(s_bond < 2 * R))
     t_close = math.asin(GAP * OMEGA / abs(u0)) / OMEGA
     assert 0.0 <= k_c * dt - t_close <= 2 * dt
     # then Hertz adds to the bond: the engine follows m* s'' = -k_n A (s - rest) - F_H(2R - s), with the
@@ -194,7 +194,7 @@ def test_gap_closes_and_hertz_adds_to_the_bond(device, skin):
     assert sep[first].max() > 2 * R and sep[k_min:].max() > S0
 
 
-def test_damped_contact_on_a_bond_converges_to_the_ode(device):
+def test_damped_contact_on_a_bond_converges_to_the_ode(device, trace):
     # restitution 0.5: the contact damping is evaluated with the step-start velocity, half a step old, so
     # the scheme is first order (like the formation step's offset u0 dt); runs at dt and dt / 2 must then
     # halve the error, and their Richardson extrapolate 2 s(dt / 2) - s(dt) removes both first-order terms
@@ -206,7 +206,8 @@ def test_damped_contact_on_a_bond_converges_to_the_ode(device):
     runs = []
     for refine in (1, 2):
         sim = _pair(device, dt / refine, _axial(u0), restitution=e)
-        x, _, _, _ = _record(sim, refine * steps)
+        tr = trace(sim)
+        x, _, _, _ = _record(tr, refine * steps)
         runs.append((x[:, 1, 0] - x[:, 0, 0])[::refine])
     t = np.arange(steps + 1) * dt
     ode, _, s_min = _ode_bonded_hertz(u0, e, S0, t[-1])
@@ -237,7 +238,7 @@ def _ode_restitution(v_in, restitution):
     return -sol.y_events[0][0][1] / v_in
 
 
-def test_broken_bond_leaves_a_pure_hertz_collision(device):
+def test_broken_bond_leaves_a_pure_hertz_collision(device, trace):
     # the pair approaches at 1 m/s while the spheres spin in opposite senses about z: the spins put no
     # shear on the bond (equal arms) and no force on the centres, but bend it, and with sigma_c = 10 kPa
     # it breaks after about 10 us, having closed 5 % of the gap
@@ -253,7 +254,8 @@ def test_broken_bond_leaves_a_pure_hertz_collision(device):
         strength=(1e4, 1e12),
     )
     steps = int((GAP / v0 + 1.2 * t_c + 2 * GAP / (e * v0)) / dt)  # closing, contact, past S0 + GAP / 2
-    x, v, w, intact = _record(sim, steps)
+    tr = trace(sim)
+    x, v, w, intact = _record(tr, steps)
     sep, u = x[:, 1, 0] - x[:, 0, 0], v[:, 1, 0] - v[:, 0, 0]
     k_b = int(np.argmin(intact))
     assert k_b > 0 and not intact[k_b:].any()  # broken for good
@@ -273,11 +275,12 @@ def test_broken_bond_leaves_a_pure_hertz_collision(device):
     assert reference == pytest.approx(e, rel=1e-3)
     # no tensile pull when apart: the pair flies on past the formation distance at constant speed
     assert sep[-1] > S0 + GAP / 2
-    np.testing.assert_allclose(sep[k_e:], sep[k_e] + v_out * dt * np.arange(steps + 1 - k_e), rtol=1e-12)
+    if tr.exact:  # to the scheme's rounding: the engine's own state only
+        np.testing.assert_allclose(sep[k_e:], sep[k_e] + v_out * dt * np.arange(steps + 1 - k_e), rtol=1e-12)
     assert np.all(sim.bond_state.numpy()[0] == 0.0)
 
 
-def test_tensile_break_of_a_gapped_pair_then_free_flight(device):
+def test_tensile_break_of_a_gapped_pair_then_free_flight(device, trace):
     # the pair separates at 0.5 m/s; the bond stretches until k_n u = sigma_c, set at half the amplitude
     # v0 / omega, so it breaks at omega t = 30 degrees, and the pair then flies apart at constant speed
     v0 = 0.5
@@ -287,21 +290,24 @@ def test_tensile_break_of_a_gapped_pair_then_free_flight(device):
     h = OMEGA * dt
     sim = _pair(device, dt, _axial(v0), strength=(KN * stretch, 1e12))
     steps = 2 * steps_per_period
-    x, v, w, intact = _record(sim, steps)
+    tr = trace(sim)
+    x, v, w, intact = _record(tr, steps)
     sep, u = x[:, 1, 0] - x[:, 0, 0], v[:, 1, 0] - v[:, 0, 0]
     k_b = int(np.argmin(intact))
     assert k_b > 0 and not intact[k_b:].any()
     # step k_b - 1 broke the bond; up to its start the bond is the spring of the closed form, and it
     # breaks within a step of the continuous asin(1/2) / omega
     s_bond, u_bond = _bond_only(v0, dt, np.arange(steps + 1))
-    np.testing.assert_allclose(sep[:k_b], s_bond[:k_b], rtol=0, atol=1e-9 * stretch)
+    if tr.exact:  # to the scheme's rounding: the engine's own state only
+        np.testing.assert_allclose(sep[:k_b], s_bond[:k_b], rtol=0, atol=1e-9 * stretch)
     t_b = math.asin(OMEGA * stretch / v0) / OMEGA
     assert abs((k_b - 1) * dt - t_b) <= dt
     # exactly: at the first step whose bond stretch s - S0 + v0 dt (the closed form's e) exceeds sigma_c / k_n
     assert k_b - 1 == int(np.argmax(s_bond - S0 + v0 * dt > stretch))
     # the breaking step carries no load, so the pair keeps the velocity it had at the start of that step
     v_after = u[k_b]
-    assert v_after == pytest.approx(u_bond[k_b - 1], rel=1e-12)
+    if tr.exact:  # to the scheme's rounding: the engine's own state only
+        assert v_after == pytest.approx(u_bond[k_b - 1], rel=1e-12)
     # energy: v0^2 - omega^2 stretch^2 = v_after^2, to the velocity change of one step, omega^2 stretch dt
     # (the break is quantised to a step), and the scheme's O(h^2)
     assert v_after == pytest.approx(
@@ -309,12 +315,14 @@ def test_tensile_break_of_a_gapped_pair_then_free_flight(device):
     )
     # then no force at all while the physical spheres are apart: constant velocity, straight-line flight
     np.testing.assert_allclose(u[k_b:], v_after, rtol=1e-13)
-    np.testing.assert_allclose(sep[k_b:], sep[k_b] + v_after * dt * np.arange(steps + 1 - k_b), rtol=1e-12)
+    if tr.exact:  # to the scheme's rounding: the engine's own state only
+        flight = sep[k_b] + v_after * dt * np.arange(steps + 1 - k_b)
+        np.testing.assert_allclose(sep[k_b:], flight, rtol=1e-12)
     assert sep[-1] - S0 > 10 * v0 / OMEGA  # far beyond where the bond would have turned the pair back
     assert np.abs(w).max() == 0.0
 
 
-def test_gapped_shear_mode_turns_on_the_bond_lever_arm(device):
+def test_gapped_shear_mode_turns_on_the_bond_lever_arm(device, trace):
     # equal and opposite transverse velocities +-v y with both spins -m a v / I about z (zero angular
     # momentum, so no rigid rotation) excite the bond's shear mode alone. The shear spring acts at the
     # contact point, a = Rc from each centre (half the centre distance, not R), and turns the spheres:
@@ -330,7 +338,8 @@ def test_gapped_shear_mode_turns_on_the_bond_lever_arm(device):
     h = omega_s * dt
     w0 = -MASS * a * v / INERTIA
     sim = _pair(device, dt, [[0, -v, 0], [0, v, 0]], angular_velocity=[[0, 0, w0], [0, 0, w0]])
-    x, vel, w, intact = _record(sim, 3 * steps_per_period)
+    tr = trace(sim)
+    x, vel, w, intact = _record(tr, 3 * steps_per_period)
     y = x[:, 1, 1] - x[:, 0, 1]
     assert intact.all()
     # the bending mode (w_1 - w_0) stays unexcited
@@ -346,4 +355,5 @@ def test_gapped_shear_mode_turns_on_the_bond_lever_arm(device):
     # Euler keeps sum(m x_k x v_k) + I w_k exactly (x_{k+1} x v_{k+1} = x_k x v_{k+1}): zero to rounding
     orbital = MASS * (x[:, :, 0] * vel[:, :, 1] - x[:, :, 1] * vel[:, :, 0]).sum(axis=1)
     lz = orbital + INERTIA * w[:, :, 2].sum(axis=1)
-    assert np.abs(lz).max() <= 1e-9 * MASS * a * v
+    if tr.exact:  # to the scheme's rounding: the engine's own state only
+        assert np.abs(lz).max() <= 1e-9 * MASS * a * v

@@ -63,7 +63,7 @@ def test_plane_peak_normal_force_and_torque(device):
 
 
 @pytest.mark.parametrize("wall", ["plane", "mesh"])
-def test_moving_wall_shifts_elastic_rebound_by_twice_its_speed(device, wall):
+def test_moving_wall_shifts_elastic_rebound_by_twice_its_speed(device, wall, trace):
     v, u = 1.0, 0.2  # sphere falls at v onto a wall rising at u
     kw = {}
     if wall == "plane":
@@ -76,6 +76,8 @@ def test_moving_wall_shifts_elastic_rebound_by_twice_its_speed(device, wall):
 
         kw.update(wall="mesh", mesh=(vertices, faces), motion=motion)
     sim = sphere_on_wall(device, (0.0, 0.0, -v), restitution=1.0, height=R * 1.001, time_step=2e-7, **kw)
+    tr = trace(sim)
     until_separated(sim, 2e-3)
+    tr.output()
     # elastic in the wall frame: v + u in, v + u out, so v + 2u in the lab; energy error O(dt^2)
-    assert sim.velocity.numpy()[0, 2] == pytest.approx(v + 2 * u, rel=1e-3)
+    assert tr.read().velocity[-1, 0, 2] == pytest.approx(v + 2 * u, rel=1e-3)

@@ -1,6 +1,7 @@
-"""Result files on disk: the compact layout (float32 particle series to a stated precision, shuffle + gzip,
-chunks of outputs x particles), lossless float64 and bond series, `full` storage, files of schema 1, and
-damaged compressed data (no engine needed)."""
+"""Result files on disk: the compact layout (particle series rounded to steps that follow the scene,
+float32 where that is exact, shuffle + gzip, chunks of outputs x particles), lossless float64 and bond
+series, `full` storage, files of schema 1 and of the fixed steps, and damaged compressed data (no engine
+needed)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import pytest
 from workbench.results import (
     CHUNK_PARTICLES,
     CHUNK_ROWS,
-    COMPACT_QUANTUM,
+    QUANTUM_RULE,
     SCHEMA_VERSION,
     ResultsError,
     ResultWriter,
@@ -66,8 +67,31 @@ def _frames(n: int, m: int, count: int, seed: int = 1):
     return out
 
 
+DT = 1e-6  # s, the time step the test files state
+
+
+def _expected_quanta(radius, frame, dt=DT, accel=0.0, diagonal=0.0):
+    """The rule of the module docstring, by hand: V the fastest initial speed, surface speed or free fall
+    sqrt(2 a L) (at least 1 mm/s); steps the largest powers of two <= 2^-6 min(R, V dt), 2^-14 V and
+    2^-10 V / R. Returns (steps, scales)."""
+    speed = max(
+        np.linalg.norm(frame.particle_velocity, axis=1).max(),
+        (np.linalg.norm(frame.particle_angular_velocity, axis=1) * radius).max(),
+        np.sqrt(2 * accel * max(diagonal, 2 * radius.max())),
+        1e-3,
+    )
+    scales = {
+        "position": min(radius.min(), speed * dt),
+        "velocity": speed,
+        "angular_velocity": speed / radius.min(),
+    }
+    fractions = {"position": 2.0**-6, "velocity": 2.0**-14, "angular_velocity": 2.0**-10}
+    steps = {k: 2.0 ** np.floor(np.log2(fractions[k] * scales[k])) for k in SERIES}
+    return steps, scales
+
+
 def _write(path, frames, n, m, **kw):
-    with ResultWriter(path, _model(n, m), {"spec": 1}, [], time_step=1e-6, triangle_impulse=True, **kw) as w:
+    with ResultWriter(path, _model(n, m), {"spec": 1}, [], time_step=DT, triangle_impulse=True, **kw) as w:
         for f in frames:
             w.on_output(f)
         w.add_group("drop", {"normal_force": np.array([f.wall_force[0, 2] for f in frames])})
@@ -92,7 +116,8 @@ def compact_file(tmp_path_factory, frames):
     return _write(tmp_path_factory.mktemp("compact") / "run.h5", frames, N, M, compact=True)
 
 
-def test_compact_layout(compact_file):
+def test_compact_layout(compact_file, frames):
+    steps, scales = _expected_quanta(_model(N, M).particle_radius, frames[0])
     with h5py.File(compact_file) as f:
         assert f.attrs["schema_version"] == SCHEMA_VERSION == 2
         assert f.attrs["particle_storage"] == "compact"
@@ -101,9 +126,13 @@ def test_compact_layout(compact_file):
             assert ds.shape == (COUNT, N, 3) and ds.dtype == np.float32
             assert ds.compression == "gzip" and ds.shuffle and ds.fletcher32
             assert ds.chunks == (CHUNK_ROWS, CHUNK_PARTICLES, 3) == (32, 1024, 3)
-            assert ds.attrs["quantum"] == COMPACT_QUANTUM[key]
-            assert 0.0 < ds.attrs["max_error"] <= 0.5 * COMPACT_QUANTUM[key]
+            assert ds.attrs["quantum"] == steps[key]
+            assert ds.attrs["scale"] == pytest.approx(scales[key], rel=1e-12)
+            assert 0.0 < ds.attrs["max_error"] <= 0.5 * steps[key]
+            assert ds.attrs["relative_error"] == pytest.approx(ds.attrs["max_error"] / scales[key], rel=1e-12)
             assert "float32, rounded to multiples of" in ds.attrs["precision"]
+            assert " of " in ds.attrs["precision"] and "largest error" in ds.attrs["precision"]
+        assert f.attrs["quantum_rule"] == QUANTUM_RULE
         # everything else is compressed too, and keeps its exact type
         for name in ("time", "step", "walls/plate/force", "walls/jaw/triangle_impulse", "bonds/intact"):
             assert f[name].compression == "gzip" and f[name].shuffle, name
@@ -113,9 +142,15 @@ def test_compact_layout(compact_file):
 
 def test_compact_values_are_the_computed_ones_rounded_to_the_stated_quantum(compact_file, frames):
     r = read_results(compact_file)
-    assert r.particle_precision == pytest.approx({k: 0.5 * COMPACT_QUANTUM[k] for k in SERIES}, rel=1e-3)
+    steps, scales = _expected_quanta(_model(N, M).particle_radius, frames[0])
+    assert r.particle_precision == pytest.approx({k: 0.5 * steps[k] for k in SERIES}, rel=1e-3)
+    assert r.particle_precision.quantum == steps and r.particle_precision.rule == QUANTUM_RULE
+    assert r.particle_precision.scales["speed"] == pytest.approx(scales["velocity"], rel=1e-12)
+    # the realised precision as a fraction of the scales: about half a step, at most 2^-7, 2^-15, 2^-11
+    for key, bound in (("position", 2.0**-7), ("velocity", 2.0**-15), ("angular_velocity", 2.0**-11)):
+        assert 0.25 * bound < r.particle_precision.relative[key] <= bound
     for key in SERIES:
-        q = COMPACT_QUANTUM[key]
+        q = steps[key]
         stored = getattr(r, f"particle_{key}")
         computed = np.stack([getattr(f, f"particle_{key}") for f in frames])
         assert stored.dtype == np.float32
@@ -184,6 +219,78 @@ def test_small_scenes_get_small_chunks(tmp_path):
         assert f["particles/velocity"].chunks == (CHUNK_ROWS, 3, 3)
     r = read_results(path)
     assert r.bond_intact.shape == (2, 0) and r.particle_velocity.shape == (2, 3, 3)
+
+
+def test_steps_follow_the_scene(tmp_path):
+    """Slower particles get finer velocity steps; a free particle under an external force gets the
+    free-fall speed across the scene; the smallest radius sets the angular step."""
+    frames = _frames(5, 4, 3)
+    model = _model(5, 4)
+    base = read_results(_write(tmp_path / "base.h5", frames, 5, 4, compact=True)).particle_precision
+    for f in frames:
+        f.particle_velocity = f.particle_velocity / 8
+        f.particle_angular_velocity = f.particle_angular_velocity / 8
+    slow = read_results(_write(tmp_path / "slow.h5", frames, 5, 4, compact=True)).particle_precision
+    assert slow.scales["speed"] == pytest.approx(base.scales["speed"] / 8, rel=1e-12)
+    for key in SERIES:
+        assert slow.quantum[key] == base.quantum[key] / 8
+    # at rest under gravity: V = sqrt(2 g L), L the diagonal of the box around the particles
+    rest = SimpleNamespace(
+        **vars(model),
+        initial_position=frames[0].particle_position,
+        initial_velocity=np.zeros((5, 3)),
+        initial_angular_velocity=np.zeros((5, 3)),
+        external_force=model.particle_mass[:, None] * [0.0, 0.0, -9.81],
+        particle_kinematic=np.zeros(5, bool),
+    )
+    path = tmp_path / "rest.h5"
+    with ResultWriter(path, rest, "{}", "[]", time_step=DT, compact=True) as w:
+        for f in frames:
+            w.on_output(f)
+    x0 = frames[0].particle_position
+    diagonal = np.linalg.norm(x0.max(axis=0) - x0.min(axis=0))
+    still = SimpleNamespace(particle_velocity=np.zeros((5, 3)), particle_angular_velocity=np.zeros((5, 3)))
+    steps, scales = _expected_quanta(model.particle_radius, still, accel=9.81, diagonal=diagonal)
+    r = read_results(path)
+    assert r.particle_precision.scales["speed"] == pytest.approx(np.sqrt(2 * 9.81 * diagonal), rel=1e-12)
+    assert r.particle_precision.quantum == steps
+
+
+def test_far_positions_fall_back_to_float64_exactly_rounded(tmp_path):
+    """Positions 40 m from the origin at a step of 2^-26 m would need 30 bits: float32 cannot hold them,
+    so the series is float64, still the exact multiples of the step."""
+    frames = _frames(5, 4, 3)
+    for f in frames:
+        f.particle_position = f.particle_position + 40.0
+        f.particle_velocity = f.particle_velocity * 1e-3
+    r = read_results(_write(tmp_path / "far.h5", frames, 5, 4, compact=True))
+    q = r.particle_precision.quantum["position"]
+    assert q < 40.0 / 2**24 and r.particle_position.dtype == np.float64
+    computed = np.stack([f.particle_position for f in frames])
+    np.testing.assert_array_equal(r.particle_position, np.round(computed / q) * q)
+    assert 0 < r.particle_precision["position"] <= 0.5 * q
+    assert r.particle_velocity.dtype == np.float32  # the other series still fit
+    with h5py.File(r.path) as f:
+        assert f["particles/position"].attrs["precision"].startswith("float64, rounded to multiples of")
+
+
+def test_reads_a_schema_2_file_of_the_fixed_steps(tmp_path, frames):
+    """Files written before the steps followed the scene (2^-18 m, 2^-7 m/s, 4 rad/s; no scale
+    attributes) read as they are, with their stated errors."""
+    fixed = {"position": 2.0**-18, "velocity": 2.0**-7, "angular_velocity": 4.0}
+    path = _write(tmp_path / "old.h5", frames[:3], N, M, compact=False)
+    with h5py.File(path, "r+") as f:
+        f.attrs["particle_storage"] = "compact"
+        for key, q in fixed.items():
+            values = np.round(f[f"particles/{key}"][()] / q) * q
+            del f[f"particles/{key}"]
+            ds = f.create_dataset(f"particles/{key}", data=values.astype(np.float32), compression="gzip")
+            ds.attrs.update({"quantum": q, "max_error": q / 2, "precision": "float32, rounded"})
+    r = read_results(path)
+    assert r.schema_version == 2 and r.particle_position.dtype == np.float32
+    assert r.particle_precision == {k: q / 2 for k, q in fixed.items()}
+    assert r.particle_precision.quantum == fixed and r.particle_precision.scale == {}
+    assert r.particle_precision.relative == {} and r.particle_precision.rule == ""
 
 
 # -------------------------------------------------------------------------------------- schema 1 files
@@ -307,7 +414,10 @@ def test_workbench_run_writes_compact_files_and_full_ones_with_full(tmp_path):
     assert compact.attrs["particle_storage"] == "compact" and full.attrs["particle_storage"] == "full"
     assert compact.particle_position.dtype == np.float32 and full.particle_position.dtype == np.float64
     for key in SERIES:
-        q = COMPACT_QUANTUM[key]
+        q = compact.particle_precision.quantum[key]
+        scale = compact.particle_precision.scale[key]
+        fraction = {"position": 2.0**-6, "velocity": 2.0**-14, "angular_velocity": 2.0**-10}[key]
+        assert q == 2.0 ** np.round(np.log2(q)) and fraction * scale / 2 < q <= fraction * scale
         exact = getattr(full, f"particle_{key}")
         np.testing.assert_array_equal(getattr(compact, f"particle_{key}"), np.round(exact / q) * q)
         assert compact.particle_precision[key] <= 0.5 * q and full.particle_precision[key] == 0.0
