@@ -9,7 +9,7 @@ import rerun.chunk as rrc
 
 from workbench.drop import DropConfig, run_drop
 from workbench.recording import particle_stride
-from workbench.results import CHUNK_PARTICLES, CHUNK_ROWS, COMPACT_QUANTUM, read_results
+from workbench.results import CHUNK_PARTICLES, CHUNK_ROWS, compact_quanta, read_results
 
 SERIES = ("position", "velocity", "angular_velocity")
 
@@ -31,8 +31,8 @@ def test_default_drop_writes_the_compact_layout(coarse_drop):
             ds = f[f"particles/{key}"]
             assert ds.dtype == np.float32 and ds.compression == "gzip" and ds.shuffle
             assert ds.chunks == (CHUNK_ROWS, min(n, CHUNK_PARTICLES), 3)
-            assert ds.attrs["quantum"] == COMPACT_QUANTUM[key]
-            assert ds.attrs["max_error"] <= 0.5 * COMPACT_QUANTUM[key]
+            q = compact_quanta(read_results(out, particles=False).particle_precision.scales)[key]
+            assert ds.attrs["quantum"] == q and ds.attrs["max_error"] <= 0.5 * q
         for name in ("walls/plate/force", "walls/plate/impulse", "walls/plate/peak_normal_force"):
             assert f[name].dtype == np.float64 and f[name].compression == "gzip"
         assert f["bonds/intact"].dtype == np.bool_
@@ -52,7 +52,7 @@ def test_full_drop_keeps_float64_and_every_output(tmp_path, coarse_drop):
     assert full.particle_precision == {k: 0.0 for k in SERIES}
     # the same drop (bit for bit on the CPU): the compact file is the full one rounded
     for key in SERIES:
-        q = COMPACT_QUANTUM[key]
+        q = compact.particle_precision.quantum[key]
         np.testing.assert_array_equal(
             getattr(compact, f"particle_{key}"), np.round(getattr(full, f"particle_{key}") / q) * q
         )
