@@ -7,9 +7,11 @@ Two ways to assemble a bonded body (``assembly``):
 
 - ``touching``: spheres packed at the physical radius R; bonded neighbours touch, so Hertz-Mindlin acts
   between them from the first micron of compression.
-- ``gapped``: spheres packed at the contact radius Rc > R (as EDEM users build bonded bodies), the physical
-  radius R smaller; bonds form between overlapping contact spheres while the physical spheres sit
-  2 (Rc - R) apart, so the soft bonds carry the load until the gaps close.
+- ``gapped``: spheres packed at a packing radius P with R < P <= Rc (default P = Rc, as EDEM users build
+  bonded bodies), the physical radius R smaller; bonds form between overlapping contact spheres while the
+  physical spheres sit at least 2 (P - R) apart, so the soft bonds carry the load until the gaps close.
+  P < Rc also bonds the near neighbours of a random packing (pairs up to 2 Rc apart), which a packing at
+  Rc leaves unbonded where they do not quite touch.
 """
 
 from __future__ import annotations
@@ -121,6 +123,20 @@ def bond_candidates(positions: np.ndarray, contact_radii: np.ndarray) -> np.ndar
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
+def _packing_radius(r: float, rc: float, assembly: str, packing_radius) -> float:
+    """The radius the spheres are packed at (m): R touching; P in (R, Rc] gapped (default Rc)."""
+    if packing_radius is None:
+        return rc if assembly == "gapped" else r
+    p = float(packing_radius)
+    if assembly != "gapped":
+        raise MeshError(f"packing_radius applies to assembly='gapped' only (a touching body packs at {r} m)")
+    if not (np.isfinite(p) and r < p <= rc * (1 + 1e-12)):
+        raise MeshError(
+            f"packing_radius must lie above particle_radius ({r} m) and at most contact_radius ({rc} m), "
+            f"got {packing_radius!r}")
+    return p
+
+
 def _check_args(particle_radius, packing, contact_radius, radius_spread, assembly):
     r = float(particle_radius)
     if not np.isfinite(r) or r <= 0:
@@ -150,6 +166,7 @@ def fill_solid(
     radius_spread: float = 0.0,
     target_solid_fraction: float | None = None,
     assembly: str = "touching",
+    packing_radius: float | None = None,
 ) -> Packing:
     """Fill a watertight solid (m) with spheres lying wholly inside it.
 
@@ -162,14 +179,16 @@ def fill_solid(
       0 <= spread < 0.5 (random packing only). target_solid_fraction: random packing only.
     assembly: "touching" packs the spheres at R; "gapped" packs them at the contact radius Rc and
       gives them the physical radius R (module docstring).
+    packing_radius: gapped only, the radius P the spheres are packed at, R < P <= Rc (default Rc).
 
     With P the packing radius (R touching, Rc gapped), a sphere is kept when the signed distance of
     its centre to the surface is >= P (1 - INSIDE_TOLERANCE). Lattice simple cubic: x, y = i 2P
     around the axis of the solid's bounding box, z = (k + 1/2) 2P above its lowest point.
     """
     r_physical, rc, spread = _check_args(particle_radius, packing, contact_radius, radius_spread, assembly)
-    r = rc if assembly == "gapped" else r_physical  # the packing radius
-    r_name = "contact_radius" if assembly == "gapped" else "particle_radius"
+    r = _packing_radius(r_physical, rc, assembly, packing_radius)
+    r_name = "particle_radius" if assembly != "gapped" else (
+        "contact_radius" if packing_radius is None else "packing_radius")
     require_watertight(solid, "the solid")
     distance = SolidDistance(solid)
     mesh_volume = float(abs(solid.volume))

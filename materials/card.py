@@ -103,6 +103,12 @@ class ParticleModel(BaseModel):
         description="'match_bulk_mass': particle density scaled so the packed assembly has the body's "
         "mass (bulk density x shape volume); 'none': particle density = card density"
     )
+    packing_radius: float | None = Field(
+        default=None,
+        description="gapped only: the radius the spheres are packed at, m, particle_radius < packing_radius "
+        "<= contact_radius; None: contact_radius. Below contact_radius, near neighbours of a random packing "
+        "bond too (pairs up to 2 contact_radius apart)",
+    )
     source: Source = "assumed"
     note: str = ""
 
@@ -114,9 +120,13 @@ class ParticleModel(BaseModel):
 
     @model_serializer(mode="wrap")
     def _omit_default_assembly(self, handler):
+        """Defaults added after cards were released (assembly 'touching', no packing radius) are left out,
+        so those cards keep their content hashes."""
         data = handler(self)
         if data.get("assembly") == "touching":
             del data["assembly"]
+        if data.get("packing_radius") is None:
+            data.pop("packing_radius", None)
         return data
 
     @model_validator(mode="after")
@@ -131,7 +141,27 @@ class ParticleModel(BaseModel):
                 f"@contact_radius: a gapped assembly needs contact_radius above particle_radius "
                 f"({self.particle_radius:g} m), got {self.contact_radius:g} m"
             )
+        p = self.packing_radius
+        if p is not None:
+            if self.assembly != "gapped":
+                raise ValueError("@packing_radius: applies to assembly 'gapped' only; leave it out")
+            try:
+                check_length("packing_radius", p)
+            except ValueError as err:
+                raise ValueError(f"@packing_radius: {err}") from None
+            if not self.particle_radius < p <= self.contact_radius:
+                raise ValueError(
+                    f"@packing_radius: {p:g} m; allowed particle_radius ({self.particle_radius:g} m) < "
+                    f"packing_radius <= contact_radius ({self.contact_radius:g} m)"
+                )
         return self
+
+    def packing_radius_for(self, particle_radius: float, contact_radius: float) -> float | None:
+        """The packing radius for a body built at other radii (m): the card's packing radius scaled with
+        the contact radius (its ratio to the contact radius kept); None where the card has none."""
+        if self.packing_radius is None:
+            return None
+        return self.packing_radius * contact_radius / self.contact_radius
 
 
 class BondFormation(BaseModel):

@@ -44,6 +44,13 @@ class DropConfig(BaseModel):
     contact_radius_mm: float | None = Field(
         default=None, gt=0.0, le=100.0, description="bond-forming radius, mm; None: card's ratio x radius"
     )
+    packing_radius_mm: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=100.0,
+        description="gapped: the radius the spheres are packed at, mm (particle < packing <= contact radius); "
+        "None: the card's (scaled with the contact radius), else the contact radius",
+    )
     packing: Literal["simple_cubic", "fcc", "hcp", "random"] | None = Field(default=None)
     assembly: Literal["touching", "gapped"] | None = Field(
         default=None,
@@ -95,6 +102,13 @@ class DropConfig(BaseModel):
         "(G = 1.35 MPa) at 2.62 m/s compresses its column contacts to ~0.4 R* by Hertz under the impact load "
         "and to 0.57-0.66 R* dynamically (R = 1 mm, measured over packing seeds), past the engine's 0.6 "
         "default",
+    )
+    local_damping: float = Field(
+        default=0.0,
+        ge=0.0,
+        lt=1.0,
+        description="Cundall's local damping (engine option; 0, as in EDEM, off). The drop keeps it off; "
+        "the quasi-static incline uses it to settle the bonded pot, which has no internal damping",
     )
     damping: Literal["edem", "no_attraction"] = "edem"
     rolling: Literal["edem", "rvd", "none"] = "edem"

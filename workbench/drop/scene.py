@@ -79,6 +79,7 @@ def pot_particles(rd: ResolvedDrop, seed: int) -> PotParticles:
         contact_radius=rd.contact_radius,
         seed=seed,
         assembly=rd.assembly,
+        packing_radius=rd.packing_radius if rd.assembly == "gapped" else None,
     )
     # back into the pot's frame: the lattice, not the pot, is turned
     pos = pk.positions @ turn_matrix if turn else pk.positions.copy()
@@ -200,6 +201,7 @@ def engine_options(rd: ResolvedDrop, time_step: float | None = None) -> EngineOp
         damping=cfg.damping,
         rolling=cfg.rolling,
         max_overlap_ratio=cfg.max_overlap_ratio,
+        local_damping=cfg.local_damping,
     )
 
 

@@ -37,6 +37,7 @@ class ResolvedDrop:
     shape: tuple[float, float, float]  # m: top edge, bottom edge, height of the frustum
     particle_radius: float  # m
     contact_radius: float  # m
+    packing_radius: float  # m: the radius the spheres are packed at (particle radius touching, <= contact gapped)
     packing: str
     assembly: str  # "touching" | "gapped"
     density_scaling: str  # "match_bulk_mass" | "none"
@@ -117,6 +118,21 @@ def resolve(cfg: DropConfig, library: Library | None = None) -> ResolvedDrop:
             f"assembly: 'gapped' needs a contact radius above the particle radius ({radius * 1e3:g} mm), "
             f"got {contact * 1e3:g} mm; allowed: contact_radius_mm > particle_radius_mm"
         )
+    if cfg.packing_radius_mm is not None:
+        packing_radius = cfg.packing_radius_mm * 1e-3
+    elif assembly == "gapped":
+        card_packing = pm.packing_radius_for(radius, contact) if pm is not None else None
+        packing_radius = contact if card_packing is None else card_packing
+    else:
+        packing_radius = radius
+    if assembly == "gapped" and not radius < packing_radius <= contact * (1 + 1e-12):
+        raise DropError(
+            f"packing_radius_mm: {packing_radius * 1e3:g} mm; allowed: particle radius "
+            f"({radius * 1e3:g} mm) < packing radius <= contact radius ({contact * 1e3:g} mm)"
+        )
+    if assembly != "gapped" and cfg.packing_radius_mm is not None and packing_radius != radius:
+        raise DropError("packing_radius_mm: applies to assembly 'gapped' only (a touching pot packs at its "
+                        "particle radius)")
     scaling = cfg.density_scaling or (pm.density_scaling if pm is not None else "none")
     if scaling == "match_bulk_mass" and pot.density_kind != "bulk":
         raise DropError(
@@ -130,7 +146,7 @@ def resolve(cfg: DropConfig, library: Library | None = None) -> ResolvedDrop:
     else:
         shape = tuple(x * 1e-3 for x in PAPER_SHAPE_MM)
         notes.append(f"{pot.ref} has no shape: the paper's 50/22/50 mm frustum is used")
-    packed = contact if assembly == "gapped" else radius
+    packed = packing_radius
     if 2 * packed > min(shape[1], shape[2]):
         field = "contact_radius_mm" if assembly == "gapped" else "particle_radius_mm"
         raise DropError(
@@ -198,6 +214,7 @@ def resolve(cfg: DropConfig, library: Library | None = None) -> ResolvedDrop:
         shape=shape,
         particle_radius=radius,
         contact_radius=contact,
+        packing_radius=packing_radius,
         packing=packing,
         assembly=assembly,
         density_scaling=scaling,
