@@ -157,12 +157,14 @@ def test_sample_cards_are_derived_unreleased_and_distinct(calibrated, tmp_path):
 
 def test_refusals_name_the_card_and_the_field(calibrated, small_study, tmp_path):
     builtin = Library().resolve("sunflower-pot-50@2.0.0")  # the paper's EDEM evidence, no solution set
-    with pytest.raises(ImpactError, match=r"card sunflower-pot-50@2\.0\.0 has no calibration solution set"
-                                          r" in its evidence; calibrate it with workbench calibrate"):
+    with pytest.raises(ImpactError, match=r"card sunflower-pot-50@2\.0\.0 has neither a posterior "
+                                          r"\(calibration\.extra\.posterior\) nor a solution set "
+                                          r"\(calibration\.extra\.solution_set\) in its calibration "
+                                          r"evidence; calibrate it with workbench calibrate"):
         solution_set_of(builtin)
     study = parse_study(
         small_study(pot={"card": "sunflower-pot-50@2.0.0", "particle_radius_mm": 2.5, "card_samples": 2}))
-    with pytest.raises(ImpactError, match=r"card_samples .*sunflower-pot-50@2\.0\.0 has no calibration"):
+    with pytest.raises(ImpactError, match=r"card_samples .*sunflower-pot-50@2\.0\.0 has neither a posterior"):
         plan_study(study, tmp_path / "out")
     assert not (tmp_path / "out").exists()
     with pytest.raises(ImpactError, match=r"pot\.card_samples: 1 card samples .*allowed: 2 to 50"):
@@ -188,7 +190,7 @@ def test_cli_refusals_exit_2(tmp_path):
     none = CliRunner().invoke(impact, ["example", "--card-samples", "3", "--out", str(tmp_path / "b")])
     assert none.exit_code == 2
     assert "card sunflower-pot-50@" in none.output
-    assert "has no calibration solution set in its evidence" in none.output
+    assert "calibration.extra.posterior" in none.output and "calibration.extra.solution_set" in none.output
     missing = CliRunner().invoke(
         impact, ["example", "--calibration", str(tmp_path / "nowhere"), "--out", str(tmp_path / "c")]
     )

@@ -95,7 +95,21 @@ def test_metrics_follow_their_definitions(duckbill_run):
     pc, summary, arrays, out = duckbill_run
     m = impact_metrics(arrays)
     assert m["impulse_Ns"] == pytest.approx(np.linalg.norm(arrays["wall_impulse"][-1]))
-    assert m["exit_speed_m_s"] == pytest.approx(np.linalg.norm(arrays["com_velocity"][-1]))
+    # the speed when the pot leaves the part: at the output that ends the first contact (or the end)
+    on = arrays["wall_peak_force"] > 0.0
+    first = int(np.argmax(on))
+    rest = on[first:]
+    leave = first + (len(rest) - 1 if rest.all() else int(np.argmin(rest)) - 1)
+    assert m["contact_until_end"] == bool(rest.all())
+    assert m["exit_speed_m_s"] == pytest.approx(np.linalg.norm(arrays["com_velocity"][leave]))
+    # the pot's axis from the best-fit rotation of its spheres: at the start it is the condition's tilt
+    assert summary["release_tilt_deg"] == pytest.approx(20.0, abs=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(arrays["pot_axis"], axis=1), 1.0, rtol=1e-12)
+    # 8 ms is far too short for the pot to come to rest: flagged, no final tilt or rest offset
+    assert summary["settled"] is False and summary["final_tilt_deg"] is None
+    assert summary["rest_offset_m"] is None and summary["tilt_at_end_deg"] >= 0.0
+    with h5py.File(out, "r") as f:
+        np.testing.assert_allclose(f["impact/pot_axis"][:], arrays["pot_axis"])
     assert 0.0 < m["mean_force_N"] <= m["peak_force_N"]
     assert m["contact_duration_s"] > 0.0
     assert 0.0 <= summary["bonds_broken_fraction"] <= 1.0

@@ -7,8 +7,9 @@
 STUDY runs a study file; `example` runs the shipped one (two duckbill jaw designs, drops from 100 to
 400 mm at three tilts). Everything is checked before anything runs (bad input: exit status 2); a
 failed run exits with 1. A rerun with the same --out resumes: finished conditions are not repeated.
-`--card-samples N` runs every condition on N cards drawn from the pot card's calibration solution set
-(the study's `[pot] card_samples`); `--calibration` takes the pot card from a `workbench calibrate`
+`--card-samples N` runs every condition on N cards drawn from the pot card's calibration posterior
+(`calibration.extra.posterior`), else its solution set (`calibration.extra.solution_set`) (the
+study's `[pot] card_samples`); `--calibration` takes the pot card from a `workbench calibrate`
 output folder (or a card file) instead of the study's `pot.card`.
 """
 
@@ -57,7 +58,7 @@ def _options(f):
                 type=int,
                 default=None,
                 help="Run every condition on N (2 or more) cards drawn from the pot card's calibration "
-                "solution set (default: the study's pot.card_samples).",
+                "posterior, else its solution set (default: the study's pot.card_samples).",
             ),
             click.option(
                 "--calibration",
@@ -155,6 +156,10 @@ def _run(
             "interval": INTERVAL,
             "ranking_confidence": (result.ranking_confidence or {}).get("value"),
             "ranking_pairs": result.ranking_confidence,
+            "ranking_confidence_by_metric": {
+                m: None if c is None else c["value"] for m, c in result.ranking_confidence_by_metric.items()
+            },
+            "ranking_pairs_by_metric": result.ranking_confidence_by_metric,
             "card_samples": result.card_samples,
             "worst": result.worst,
             "rows": result.rows,
@@ -175,11 +180,15 @@ def _run(
         study.study.rank_by,
         result.uncertainty,
         result.ranking_confidence,
+        result.ranking_confidence_by_metric,
     )
     best = result.ranking[0]
-    console.print(
-        f"best design by {study.study.rank_by}: [bold]{best['part']}[/bold] (mean {best['mean']:.4g})"
-    )
+    if best["mean"] is None:
+        console.print(f"no design has a value of {study.study.rank_by} (no pot settled)")
+    else:
+        console.print(
+            f"best design by {study.study.rank_by}: [bold]{best['part']}[/bold] (mean {best['mean']:.4g})"
+        )
     if result.worst is not None:
         w = result.worst
         console.print(

@@ -8,8 +8,17 @@
 - ``uncertainty.csv`` and ``plots/uncertainty.png``: per part and metric, the mean and the 90 %
   interval over the study's realisations (:func:`uncertainty`), and how often the first-ranked part
   beats the second (:func:`ranking_confidence`).
-- ``study.json``: the resolved study, the rows, the ranking, the uncertainty, the ranking confidence,
-  the card samples, the worst case and the files.
+- ``ranking_confidence.csv``: per metric, how often the first-ranked part beats the second in that
+  metric's own better direction (:func:`ranking_confidence_by_metric`).
+- ``plots/interval_<metric>.png`` (with more than one realisation): one figure per metric, each part's
+  mean and 90 % interval over the realisations; ``report.html`` shows them with the tables.
+- ``study.json``: the resolved study, the rows, the ranking, the uncertainty, the ranking confidence
+  (overall and by metric), the card samples, the worst case and the files.
+
+A metric a row has no value of (None: ``final_tilt_deg``, ``upright_fraction`` and ``rest_offset_m``
+of a pot that has not settled, ``rebound_height_m`` without contact, or a row from an older run) is
+left out of that metric's means, intervals and pairs; ``uncertainty`` counts the rows left out per
+part (``missing``), and a part with no value at all has ``mean``, ``low`` and ``high`` None.
 Every file is written atomically (a temporary file in the same folder, then ``os.replace``).
 
 A *realisation* is one (card sample, packing seed) pair: the whole condition grid run on one card
@@ -24,12 +33,13 @@ from __future__ import annotations
 import csv
 import io
 import json
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from workbench.atomic import atomic_write as _atomic_write
-from workbench.impact.metrics import METRICS
+from workbench.impact.metrics import METRICS, SETTLED_METRICS
 
 #: condition columns of the table, then the metrics, then where the run's data is
 CONDITION_COLUMNS = [
@@ -49,6 +59,10 @@ TABLE_COLUMNS = [
     "broken_middle_fraction",
     "broken_top_fraction",
     "contact_until_end",
+    "settled",
+    "upright",
+    "tilt_at_end_deg",
+    "offset_at_end_m",
     "result_file",
 ]
 #: the columns a card sample adds after the condition columns (then one ``card_<factor>`` per factor)
@@ -82,30 +96,39 @@ def order_of(metric: str, order: str | None) -> str:
     return "ascending" if METRICS[metric][2] == "lower" else "descending"
 
 
+def value_of(row: dict, metric: str) -> float | None:
+    """The row's value of ``metric`` as a float, None where it has none (see the module docstring)."""
+    value = row.get(metric)
+    return None if value is None else float(value)
+
+
 def rank(rows: list[dict], metric: str, order: str | None = None) -> list[dict]:
-    """Per part: mean, worst, best and count of ``metric`` over its rows; best part first (rank 1)."""
+    """Per part: mean, worst, best and count of ``metric`` over its rows that have a value; best part
+    first (rank 1); a part with no value is ranked last (mean, worst, best None)."""
     direction = order_of(metric, order)
     sign = 1.0 if direction == "ascending" else -1.0
     parts: dict[str, list[float]] = {}
     for row in rows:
-        parts.setdefault(row["part"], []).append(float(row[metric]))
+        values = parts.setdefault(row["part"], [])
+        if value_of(row, metric) is not None:
+            values.append(value_of(row, metric))
     table = []
     for part, values in parts.items():
         a = np.asarray(values)
-        worst = a.max() if sign > 0 else a.min()
-        best = a.min() if sign > 0 else a.max()
+        worst = (a.max() if sign > 0 else a.min()) if a.size else None
+        best = (a.min() if sign > 0 else a.max()) if a.size else None
         table.append(
             {
                 "part": part,
                 "metric": metric,
                 "order": direction,
-                "mean": float(a.mean()),
-                "worst": float(worst),
-                "best": float(best),
+                "mean": float(a.mean()) if a.size else None,
+                "worst": None if worst is None else float(worst),
+                "best": None if best is None else float(best),
                 "count": int(a.size),
             }
         )
-    table.sort(key=lambda r: (sign * r["mean"], r["part"]))
+    table.sort(key=lambda r: (r["mean"] is None, 0.0 if r["mean"] is None else sign * r["mean"], r["part"]))
     for k, r in enumerate(table, start=1):
         r["rank"] = k
     return table
@@ -113,10 +136,11 @@ def rank(rows: list[dict], metric: str, order: str | None = None) -> list[dict]:
 
 def worst_row(rows: list[dict], metric: str, order: str | None = None) -> dict | None:
     """The row with the worst value of ``metric`` (largest when smaller is better)."""
+    rows = [r for r in rows if value_of(r, metric) is not None]
     if not rows:
         return None
     sign = 1.0 if order_of(metric, order) == "ascending" else -1.0
-    return max(rows, key=lambda r: sign * float(r[metric]))
+    return max(rows, key=lambda r: sign * value_of(r, metric))
 
 
 def realisation(row: dict) -> tuple[int, int]:
@@ -126,10 +150,13 @@ def realisation(row: dict) -> tuple[int, int]:
 
 
 def realisation_means(rows: list[dict], metric: str) -> dict[str, dict[tuple[int, int], float]]:
-    """Per part, per realisation (:func:`realisation`): the mean of ``metric`` over its rows."""
+    """Per part, per realisation (:func:`realisation`): the mean of ``metric`` over its rows that have
+    a value (a realisation with none is left out; a part with none maps to {})."""
     groups: dict[str, dict[tuple[int, int], list[float]]] = {}
     for row in rows:
-        groups.setdefault(row["part"], {}).setdefault(realisation(row), []).append(float(row[metric]))
+        part = groups.setdefault(row["part"], {})
+        if value_of(row, metric) is not None:
+            part.setdefault(realisation(row), []).append(value_of(row, metric))
     return {part: {k: float(np.mean(v)) for k, v in sorted(g.items())} for part, g in groups.items()}
 
 
@@ -139,15 +166,26 @@ def uncertainty(rows: list[dict], quantiles: tuple[float, float] = QUANTILES) ->
     ``realisations`` and ``runs``."""
     out: dict[str, dict] = {}
     parts = list(dict.fromkeys(r["part"] for r in rows))
+    for part in parts:
+        mine = [r for r in rows if r["part"] == part]
+        out[part] = {
+            "uncertainty": {},
+            "realisations": len({realisation(r) for r in mine}),
+            "runs": len(mine),
+            "missing": {},
+        }
     for metric in METRICS:
         means = realisation_means(rows, metric)
         for part in parts:
             values = np.array(list(means[part].values()))
-            runs = np.array([float(r[metric]) for r in rows if r["part"] == part])
+            runs = np.array([v for r in rows if r["part"] == part and (v := value_of(r, metric)) is not None])
+            entry = out[part]
+            if runs.size < entry["runs"]:
+                entry["missing"][metric] = entry["runs"] - int(runs.size)
+            if not runs.size:
+                entry["uncertainty"][metric] = {"mean": None, "low": None, "high": None}
+                continue
             low, high = np.quantile(values, quantiles, method="linear")
-            entry = out.setdefault(
-                part, {"uncertainty": {}, "realisations": int(values.size), "runs": int(runs.size)}
-            )
             entry["uncertainty"][metric] = {
                 "mean": float(runs.mean()),
                 "low": float(low),
@@ -164,13 +202,19 @@ def ranking_confidence(rows: list[dict], ranking: list[dict]) -> dict | None:
     if len(ranking) < 2:
         return None
     first, second = ranking[0]["part"], ranking[1]["part"]
-    metric, order = ranking[0]["metric"], ranking[0]["order"]
+    return _beats(rows, first, second, ranking[0]["metric"], ranking[0]["order"])
+
+
+def _beats(rows: list[dict], first: str, second: str, metric: str, order: str) -> dict | None:
+    """How often ``first`` is strictly better than ``second`` by ``metric`` (``order`` 'ascending':
+    smaller is better), paired by realisation; None without a realisation both have a value in."""
     means = realisation_means(rows, metric)
-    pairs = sorted(set(means[first]) & set(means[second]))
+    pairs = sorted(set(means.get(first, {})) & set(means.get(second, {})))
     if not pairs:
         return None
     sign = 1.0 if order == "ascending" else -1.0
     wins = sum(1 for k in pairs if sign * means[first][k] < sign * means[second][k])
+    ties = sum(1 for k in pairs if means[first][k] == means[second][k])
     return {
         "value": wins / len(pairs),
         "first": first,
@@ -178,9 +222,28 @@ def ranking_confidence(rows: list[dict], ranking: list[dict]) -> dict | None:
         "metric": metric,
         "order": order,
         "wins": wins,
+        "ties": ties,
         "pairs": len(pairs),
         "paired_by": "card sample and packing seed (replicate)",
     }
+
+
+def ranking_confidence_by_metric(rows: list[dict], ranking: list[dict]) -> dict[str, dict | None]:
+    """Per metric of ``METRICS``: how often the first-ranked part (by the study's ``rank_by``) is
+    strictly better than the second by that metric, in the metric's own better direction (lower force,
+    impulse, pressure, damage, exit speed, rebound, tilt and rest offset; higher contact duration and
+    upright fraction), paired by realisation as :func:`ranking_confidence`: ``{metric: {"value",
+    "better", "first", "second", "wins", "ties", "pairs", ...} | None}`` (None where no realisation has
+    a value for both parts); {} with fewer than two parts. 1 - value - ties/pairs is how often the
+    second part is the better."""
+    if len(ranking) < 2:
+        return {}
+    first, second = ranking[0]["part"], ranking[1]["part"]
+    out = {}
+    for metric, (_, _, better) in METRICS.items():
+        result = _beats(rows, first, second, metric, "ascending" if better == "lower" else "descending")
+        out[metric] = None if result is None else {**result, "better": better}
+    return out
 
 
 def card_factors(rows: list[dict]) -> list[str]:
@@ -240,9 +303,11 @@ def plot_metrics(rows: list[dict], folder: Path) -> list[Path]:
         fig, axes = plt.subplots(rows_n, cols, figsize=(4.0 * cols, 3.2 * rows_n), squeeze=False)
         for ax, metric in zip(axes.flat, metrics, strict=False):
             for part in parts:
-                mine = [r for r in rows if r["part"] == part]
+                mine = [r for r in rows if r["part"] == part and value_of(r, metric) is not None]
+                if not mine:
+                    continue
                 x = np.array([float(r[variable]) for r in mine])
-                y = np.array([float(r[metric]) for r in mine])
+                y = np.array([value_of(r, metric) for r in mine])
                 line = ax.plot(
                     np.unique(x), [y[x == u].mean() for u in np.unique(x)], marker="o", label=part
                 )[0]
@@ -254,7 +319,8 @@ def plot_metrics(rows: list[dict], folder: Path) -> list[Path]:
             ax.grid(alpha=0.3)
         for ax in list(axes.flat)[len(metrics) :]:
             ax.axis("off")
-        axes.flat[0].legend(fontsize=7)
+        if axes.flat[0].get_legend_handles_labels()[0]:
+            axes.flat[0].legend(fontsize=7)
         fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=90)
@@ -278,19 +344,7 @@ def plot_uncertainty(rows: list[dict], spread: dict, confidence: dict | None, fo
     fig, axes = plt.subplots(rows_n, cols, figsize=(4.0 * cols, 3.2 * rows_n), squeeze=False)
     for ax, metric in zip(axes.flat, metrics, strict=False):
         means = realisation_means(rows, metric)
-        for i, part in enumerate(parts):
-            u = spread[part]["uncertainty"][metric]
-            values = list(means[part].values())
-            ax.scatter(np.full(len(values), i, float) + 0.12, values, s=12, alpha=0.6, color="tab:gray")
-            ax.errorbar(
-                [i], [u["mean"]], yerr=[[u["mean"] - u["low"]], [u["high"] - u["mean"]]],
-                fmt="o", capsize=5, color=f"C{i}",
-            )
-        description, unit, _ = METRICS[metric]
-        ax.set_title(description, fontsize=8)
-        ax.set_xticks(range(len(parts)), parts, fontsize=7)
-        ax.set_ylabel(f"{metric} ({unit})", fontsize=8)
-        ax.grid(alpha=0.3)
+        _interval_axes(ax, metric, parts, spread, means, fontsize=8)
     for ax in list(axes.flat)[len(metrics) :]:
         ax.axis("off")
     n = max(v["realisations"] for v in spread.values())
@@ -308,21 +362,94 @@ def plot_uncertainty(rows: list[dict], spread: dict, confidence: dict | None, fo
     return atomic_write(folder / "uncertainty.png", buf.getvalue())
 
 
+def _interval_axes(ax, metric: str, parts: list[str], spread: dict, means: dict, fontsize: int) -> None:
+    """One metric on ``ax``: per part its realisations' values (grey dots), its mean (marker) and its
+    90 % interval (error bar); a part without a value of the metric is marked 'no value'."""
+    for i, part in enumerate(parts):
+        u = spread[part]["uncertainty"][metric]
+        values = list(means.get(part, {}).values())
+        ax.scatter(np.full(len(values), i, float) + 0.12, values, s=12, alpha=0.6, color="tab:gray")
+        if u["mean"] is None:
+            ax.annotate(
+                "no value\n(none settled)" if metric in SETTLED_METRICS else "no value",
+                (i, 0.5), xycoords=("data", "axes fraction"), ha="center", fontsize=7,
+            )
+            continue
+        ax.errorbar(
+            [i], [u["mean"]], yerr=[[max(u["mean"] - u["low"], 0.0)], [max(u["high"] - u["mean"], 0.0)]],
+            fmt="o", capsize=5, color=f"C{i}",
+        )
+    description, unit, better = METRICS[metric]
+    ax.set_title(textwrap.fill(f"{description} ({better} is better)", 48), fontsize=fontsize)
+    ax.set_xticks(range(len(parts)), parts, fontsize=fontsize - 1)
+    ax.set_xlim(-0.6, len(parts) - 0.4)
+    ax.set_ylabel(f"{metric} ({unit})", fontsize=fontsize)
+    ax.grid(alpha=0.3)
+
+
+def plot_intervals(
+    rows: list[dict], spread: dict, by_metric: dict | None, folder: Path
+) -> dict[str, Path]:
+    """``interval_<metric>.png`` per metric: each part's mean and 90 % interval over the realisations,
+    the realisations' values beside it, and in the title how often the first part beats the second."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    parts = list(spread)
+    n = max(v["realisations"] for v in spread.values())
+    written = {}
+    for metric in METRICS:
+        fig, ax = plt.subplots(figsize=(max(5.5, 1.6 + 1.4 * len(parts)), 3.6))
+        _interval_axes(ax, metric, parts, spread, realisation_means(rows, metric), fontsize=9)
+        title = f"mean, 90 % interval over {n} realisations"
+        conf = (by_metric or {}).get(metric)
+        if conf is not None:
+            title += f"\n{conf['first']} better than {conf['second']} in {conf['wins']} of {conf['pairs']}"
+        fig.suptitle(title, fontsize=8)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=90)
+        plt.close(fig)
+        written[metric] = atomic_write(folder / f"interval_{metric}.png", buf.getvalue())
+    return written
+
+
+def confidence_rows(by_metric: dict) -> list[dict]:
+    """``ranking_confidence.csv``'s rows: one per metric (empty cells where no pair has a value)."""
+    return [{"metric": m, "better": METRICS[m][2], **(c or {})} for m, c in by_metric.items()]
+
+
 def uncertainty_rows(spread: dict) -> list[dict]:
     """``uncertainty.csv``'s rows: one per part and metric."""
     return [
-        {"part": part, "metric": metric, **u, "realisations": entry["realisations"], "runs": entry["runs"]}
+        {
+            "part": part,
+            "metric": metric,
+            **u,
+            "realisations": entry["realisations"],
+            "runs": entry["runs"],
+            "missing": entry.get("missing", {}).get(metric, 0),
+        }
         for part, entry in spread.items()
         for metric, u in entry["uncertainty"].items()
     ]
 
 
 def write_outputs(
-    plan, rows: list[dict], ranking: list[dict], spread: dict | None = None, confidence: dict | None = None
+    plan,
+    rows: list[dict],
+    ranking: list[dict],
+    spread: dict | None = None,
+    confidence: dict | None = None,
+    by_metric: dict | None = None,
 ) -> dict[str, Path]:
-    """The comparison CSV, the ranking CSV, the uncertainty CSV and the plots under the plan's folder."""
+    """The comparison, ranking, uncertainty and ranking-confidence CSVs, the plots and the report
+    under the plan's folder."""
     out = plan.out
     spread = uncertainty(rows) if spread is None else spread
+    by_metric = ranking_confidence_by_metric(rows, ranking) if by_metric is None else by_metric
     files = {
         "comparison": atomic_write(out / "comparison.csv", _csv(flat_rows(rows), table_columns(rows))),
         "ranking": atomic_write(
@@ -331,18 +458,93 @@ def write_outputs(
         ),
         "uncertainty": atomic_write(
             out / "uncertainty.csv",
-            _csv(uncertainty_rows(spread), ["part", "metric", "mean", "low", "high", "realisations", "runs"]),
+            _csv(
+                uncertainty_rows(spread),
+                ["part", "metric", "mean", "low", "high", "realisations", "runs", "missing"],
+            ),
         ),
     }
+    if by_metric:
+        files["ranking_confidence"] = atomic_write(
+            out / "ranking_confidence.csv",
+            _csv(
+                confidence_rows(by_metric),
+                ["metric", "better", "first", "second", "value", "wins", "ties", "pairs"],
+            ),
+        )
     for path in plot_metrics(rows, out / "plots"):
         files[f"plot_{path.stem}"] = path
+    figures = {}
     if max(v["realisations"] for v in spread.values()) > 1:
         files["plot_uncertainty"] = plot_uncertainty(rows, spread, confidence, out / "plots")
+        figures = plot_intervals(rows, spread, by_metric, out / "plots")
+        files.update({f"plot_interval_{m}": path for m, path in figures.items()})
+    files["report"] = write_report(plan, ranking, spread, confidence, by_metric, figures, out / "report.html")
     return files
 
 
-def write_summary(plan, rows, ranking, worst, files, spread=None, confidence=None) -> Path:
+def write_report(plan, ranking, spread, confidence, by_metric, figures: dict, path: Path) -> Path:
+    """``report.html``: the ranking, per metric each part's mean and 90 % interval with its figure and
+    how often the first part beats the second, and the study's notes (figures linked relatively)."""
+    import html
+
+    def cell(u: dict, scale: float) -> str:
+        if u["mean"] is None:
+            return "no value"
+        return f"{_fmt(u['mean'] * scale)} [{_fmt(u['low'] * scale)}, {_fmt(u['high'] * scale)}]"
+
+    parts = list(spread)
+    n = max(v["realisations"] for v in spread.values())
+    name = html.escape(plan.study.study.name)
+    out = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>impact study {name}</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}td,th{padding:2px 8px;"
+        "text-align:right}td:first-child,th:first-child{text-align:left}table{border-collapse:collapse}"
+        "tr:nth-child(even){background:#f3f3f3}</style></head><body>",
+        f"<h1>Impact study {name}</h1>",
+        f"<p>Ranked by {html.escape(plan.study.study.rank_by)}: "
+        + ", ".join(f"{r['rank']}. {html.escape(r['part'])} ({_fmt(r['mean'])})" for r in ranking)
+        + ".</p>",
+        f"<p>Per part and metric: mean over the part's runs [90 % interval: the 5 % and 95 % quantiles over "
+        f"{n} realisations (card sample x packing seed), each the metric's mean over the part's "
+        "conditions]. A pot that has not settled by the end of its run gives no final tilt, upright "
+        f"landing or rest offset (upright: final tilt below {plan.study.study.upright_tilt_deg:g} deg).</p>",
+    ]
+    if confidence is not None:
+        out.append(
+            f"<p>Ranking confidence: {html.escape(confidence['first'])} beats "
+            f"{html.escape(confidence['second'])} by {html.escape(confidence['metric'])} in "
+            f"{confidence['wins']} of {confidence['pairs']} realisations ({confidence['value']:.2f}).</p>"
+        )
+    head = "".join(f"<th>{html.escape(p)}</th>" for p in parts)
+    beats = f"<th>{html.escape(ranking[0]['part'])} better</th>" if by_metric else ""
+    out.append(f"<table><tr><th>metric</th><th>better</th>{head}{beats}<th>missing</th></tr>")
+    for metric, (description, _unit, better) in METRICS.items():
+        scale = _SCALE.get(metric, 1.0)
+        shown = SHORT.get(metric, metric)
+        cells = "".join(f"<td>{cell(spread[p]['uncertainty'][metric], scale)}</td>" for p in parts)
+        conf = (by_metric or {}).get(metric)
+        beat = ""
+        if by_metric:
+            beat = "<td>-</td>" if conf is None else f"<td>{conf['wins']} of {conf['pairs']}</td>"
+        missing = sum(spread[p].get("missing", {}).get(metric, 0) for p in parts)
+        out.append(
+            f"<tr><td title='{html.escape(description)}'>{html.escape(shown)}</td><td>{better}</td>{cells}"
+            f"{beat}<td>{missing}</td></tr>"
+        )
+    out.append("</table>")
+    for metric, figure in figures.items():
+        rel = html.escape(str(Path(figure).relative_to(path.parent)))
+        out.append(f"<h3>{html.escape(metric)}</h3><img src='{rel}' alt='{html.escape(metric)} intervals'>")
+    if plan.notes:
+        out.append("<h2>Notes</h2><ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in plan.notes) + "</ul>")
+    out.append("</body></html>")
+    return atomic_write(path, "\n".join(out).encode("utf-8"))
+
+
+def write_summary(plan, rows, ranking, worst, files, spread=None, confidence=None, by_metric=None) -> Path:
     spread = uncertainty(rows) if spread is None else spread
+    by_metric = ranking_confidence_by_metric(rows, ranking) if by_metric is None else by_metric
     data = {
         "study": plan.study.model_dump(mode="json"),
         "rank_by": plan.study.study.rank_by,
@@ -351,6 +553,8 @@ def write_summary(plan, rows, ranking, worst, files, spread=None, confidence=Non
         "interval": INTERVAL,
         "ranking_confidence": None if confidence is None else confidence["value"],
         "ranking_pairs": confidence,
+        "ranking_confidence_by_metric": {m: None if c is None else c["value"] for m, c in by_metric.items()},
+        "ranking_pairs_by_metric": by_metric,
         "card_samples": [s.summary() for s in getattr(plan, "card_samples", [])],
         "worst": worst,
         "rows": rows,
@@ -380,8 +584,18 @@ SHORT = {
     "contact_duration_s": "contact ms",
     "bonds_broken_fraction": "broken %",
     "exit_speed_m_s": "exit m/s",
+    "rebound_height_m": "rebound mm",
+    "final_tilt_deg": "tilt deg",
+    "upright_fraction": "upright %",
+    "rest_offset_m": "rest off mm",
 }
-_SCALE = {"contact_duration_s": 1e3, "bonds_broken_fraction": 100.0}
+_SCALE = {
+    "contact_duration_s": 1e3,
+    "bonds_broken_fraction": 100.0,
+    "rebound_height_m": 1e3,
+    "upright_fraction": 100.0,
+    "rest_offset_m": 1e3,
+}
 
 
 def varying(rows: list[dict], columns: list[str]) -> list[str]:
@@ -396,9 +610,11 @@ def print_table(
     metric: str,
     spread: dict | None = None,
     confidence: dict | None = None,
+    by_metric: dict | None = None,
 ) -> None:
     """The comparison (condition columns that vary, every metric), the ranking, and the per-part
-    means with their 90 % intervals and the ranking confidence, as rich tables."""
+    means with their 90 % intervals and how often the first part beats the second (by the ranking
+    metric and, with ``by_metric``, by each metric), as rich tables."""
     from rich.table import Table
 
     table = Table(title="impact comparison", header_style="bold", pad_edge=False)
@@ -433,15 +649,26 @@ def print_table(
         header_style="bold",
     )
     ut.add_column("metric")
+    ut.add_column("better")
     for part in spread:
         ut.add_column(part, justify="right")
+    if by_metric:
+        ut.add_column(f"{ranking[0]['part']} better", justify="right")
     for m in METRICS:
         scale = _SCALE.get(m, 1)
         cells = []
         for part in spread:
             u = spread[part]["uncertainty"][m]
-            cells.append(f"{_fmt(u['mean'] * scale)} [{_fmt(u['low'] * scale)}, {_fmt(u['high'] * scale)}]")
-        ut.add_row(SHORT[m], *cells, style="bold" if m == metric else None)
+            missing = spread[part].get("missing", {}).get(m, 0)
+            if u["mean"] is None:
+                cells.append(f"- ({missing} unsettled or no value)")
+                continue
+            text = f"{_fmt(u['mean'] * scale)} [{_fmt(u['low'] * scale)}, {_fmt(u['high'] * scale)}]"
+            cells.append(text + (f" ({missing} left out)" if missing else ""))
+        if by_metric:
+            conf = by_metric.get(m)
+            cells.append("-" if conf is None else f"{conf['wins']}/{conf['pairs']}")
+        ut.add_row(SHORT[m], METRICS[m][2], *cells, style="bold" if m == metric else None)
     console.print(ut)
     if confidence is not None:
         console.print(

@@ -23,10 +23,11 @@ from workbench import __version__
 from workbench.drop import DropConfig, resolve
 from workbench.drop.scene import finalize_model, pot_particles, pot_scene
 from workbench.drop.setup import DropError, ResolvedDrop
-from workbench.impact.metrics import ImpactRecord, damage, impact_metrics, triangle_maps
+from workbench.impact.metrics import ImpactRecord, damage, impact_metrics, motion_metrics, triangle_maps
 from workbench.impact.parts import PartGeometry, PhasedMotion, build_part, triangle_geometry
 from workbench.impact.placement import MissError, place
 from workbench.impact.spec import ImpactError, PartSpec, PotSpec, SimulationSpec
+from workbench.impact.timing import simulated_duration
 
 #: the part's wall name in the engine scene and the result files
 PART_WALL = "part"
@@ -187,12 +188,6 @@ def build_scene(pc: PreparedCondition):
     return b, motion
 
 
-def simulated_duration(pc: PreparedCondition) -> float:
-    """Touch time plus the time after it, in whole output intervals, s."""
-    dt = pc.drop.output_interval
-    return math.ceil((pc.touch_time + pc.drop.after_impact) / dt - 1e-9) * dt
-
-
 class _TriangleGeometry:
     """t -> (unit normals, areas) of the part's triangles at simulation time t."""
 
@@ -229,7 +224,9 @@ def run_condition(
     builder, motion = build_scene(pc)
     model = finalize_model(pc.drop, builder)
     sim = Simulation(model)
-    record = ImpactRecord(PART_WALL, model.particle_mass, _TriangleGeometry(pc.part, motion))
+    record = ImpactRecord(
+        PART_WALL, model.particle_mass, _TriangleGeometry(pc.part, motion), body_position=pc.body_position
+    )
     observers: list = [record]
     writer = recorder = None
     try:
@@ -247,6 +244,7 @@ def run_condition(
                     **_card_sample_attrs(card_sample),
                 },
                 triangle_impulse=True,
+                compact=True,  # the particle series to the scene's stated precision, as drop files
             )
             observers.append(writer)
         if rrd is not None:
@@ -307,6 +305,7 @@ def summarize(
         "replicate": c.replicate,
         "seed": pc.seed,
         **impact_metrics(arrays),
+        **motion_metrics(arrays, pc.drop.config.gravity_m_s2, pc.part.aim),
         **damage(np.asarray(model.bond_pairs), intact, pc.body_position, pot_height),
         "pot_card": pc.drop.pot.ref,
         "part_card": pc.drop.plate.ref,
@@ -335,6 +334,7 @@ def _write_groups(writer, pc: PreparedCondition, arrays: dict, summary: dict) ->
             "wall_peak_force": arrays["wall_peak_force"],
             "com_position": arrays["com_position"],
             "com_velocity": arrays["com_velocity"],
+            "pot_axis": arrays["pot_axis"],
             "bonds_intact": arrays["bonds_intact"],
             "faces": pc.part.faces,
             "rest_vertices": pc.part.vertices,
@@ -350,7 +350,8 @@ def _write_groups(writer, pc: PreparedCondition, arrays: dict, summary: dict) ->
             "units": "triangle_pressure Pa (float32; mean over the output interval ending at the "
             "output; the triangle forces are /walls/part/triangle_impulse over the interval), "
             "wall_mean_force N, wall_peak_force N (max |F| over the interval's steps), com_position m, "
-            "com_velocity m/s, rest_vertices m, triangle_area m^2, body_position m (pot frame), "
+            "com_velocity m/s, pot_axis (unit vector: the pot frame's +z in the world), rest_vertices m, "
+            "triangle_area m^2, body_position m (pot frame), "
             "maps: peak_force N, peak_pressure Pa, impulse N s",
             "wall": PART_WALL,
             "part": pc.condition.part,

@@ -22,7 +22,39 @@ Definitions (the part is one mesh wall; outputs ``dt_out`` apart; interval k run
   broken among the bonds in the bottom, middle and top third of the pot (pot frame, narrow face down);
   ``damage_centroid_mm``: mean position of the broken bonds' midpoints in the pot frame (mass centre
   at the origin, before the tilt), or None.
-- ``exit_velocity_m_s`` (3,): the pot's mass-centre velocity at the end; ``exit_speed_m_s`` its norm.
+- ``exit_velocity_m_s`` (3,): the pot's mass-centre velocity when it leaves the part: at the output
+  that ends the first contact's last interval (the first output after which the part feels no force
+  until a later contact, if any); at the end when the first contact lasts to the end
+  (``contact_until_end``) or the pot never touched. ``exit_speed_m_s`` its norm.
+
+The pot's motion (:func:`motion_metrics`; gravity along -z):
+
+- ``pot_axis`` (n_out,3): the pot's axis (pot frame +z, narrow face to wide face) per output, the
+  pot frame turned by the best-fit rotation (mass-weighted Kabsch, :func:`best_fit_rotation`) that
+  takes the spheres' pot-frame positions to their positions at the output. The whole bonded body
+  defines it, so broken bonds or a loose sphere move it only by their share of the mass.
+- ``rebound_height_m``: how high the mass centre rises above ``z_touch`` (its height at the last output
+  before the first contact) after that contact: the largest over the outputs after the first contact
+  began whose interval carried no force on the part (free flight) of z - z_touch + max(v_z, 0)^2 / 2g,
+  i.e. the apex of each free flight, extrapolated ballistically when the run ends on the way up;
+  0 when the pot never rises above ``z_touch``; None when it never touched.
+- ``release_tilt_deg``, ``tilt_at_end_deg``: the angle between the pot's axis and the vertical (+z) at
+  the first output and at the end, degrees (0 upright, 90 on its side, 180 upside down).
+- ``offset_at_end_m``: horizontal distance of the mass centre at the end from the part's axis, the
+  vertical line through the part's aim point (``parts[].aim_mm``, by default the top centre of the
+  part's bounding box: a duckbill's mouth, a cup's or a plate's centre).
+- ``settled``: the pot has come to rest on the part: over the settling window at the end of the run
+  (the longer of ``SETTLE_WINDOW_S`` and ``SETTLE_FRACTION`` of the time since the first touch, at
+  least two outputs) the mass centre's speed stays at most ``SETTLE_SPEED_M_S``, its axis turns by at
+  most ``SETTLE_TURN_DEG``, and the part carries its weight (force on the part in the last interval).
+  The window is long so that a pot rocking or bouncing slowly is not caught at a turning point.
+  ``settle_note`` says which test failed.
+- ``final_tilt_deg`` = ``tilt_at_end_deg`` and ``rest_offset_m`` = ``offset_at_end_m`` when settled;
+  None otherwise (lengthen ``simulation.after_impact_ms``: a number from a pot still moving would be
+  where it happened to be, not where it comes to rest).
+- ``upright`` (the study's ``upright_tilt_deg``, :func:`decide`): ``final_tilt_deg`` below that angle;
+  ``upright_fraction`` 1.0 or 0.0 per condition (None unsettled), so that its mean over conditions and
+  realisations is the fraction of upright landings.
 """
 
 from __future__ import annotations
@@ -41,22 +73,44 @@ METRICS: dict[str, tuple[str, str, str]] = {
     "mean_pressure_Pa": ("mean contact pressure over the loaded area", "Pa", "lower"),
     "contact_duration_s": ("duration of the first contact", "s", "higher"),
     "bonds_broken_fraction": ("pot damage: fraction of bonds broken", "1", "lower"),
-    "exit_speed_m_s": ("speed of the pot's mass centre at the end (rebound or exit)", "m/s", "lower"),
+    "exit_speed_m_s": ("speed of the pot's mass centre when it leaves the part", "m/s", "lower"),
+    "rebound_height_m": ("rebound of the pot's mass centre above its height at the touch", "m", "lower"),
+    "final_tilt_deg": ("pot's tilt from vertical after it settles", "deg", "lower"),
+    "upright_fraction": ("fraction of landings that end upright", "1", "higher"),
+    "rest_offset_m": ("horizontal distance of the settled pot from the part's axis", "m", "lower"),
 }
+#: metrics that exist only for a settled pot (None otherwise)
+SETTLED_METRICS = ("final_tilt_deg", "upright_fraction", "rest_offset_m")
+#: the default ``study.upright_tilt_deg``: a pot ending tilted less than this from vertical is upright
+UPRIGHT_TILT_DEG = 30.0
+#: the settling test (module docstring): shortest window s, window as a fraction of the time since the
+#: first touch, largest mass-centre speed m/s, largest axis turn deg
+SETTLE_WINDOW_S = 10e-3
+SETTLE_FRACTION = 0.25
+SETTLE_SPEED_M_S = 0.02
+SETTLE_TURN_DEG = 1.0
 
 
 class ImpactRecord(WallRecord):
     """Engine observer keeping, per output, the part's forces and the pot's motion (SI).
 
     ``wall_name``: the part's mesh wall; ``particle_mass`` (n,) kg; ``triangle_geometry``: a callable
-    t -> (unit normals (f,3), areas (f,) m^2) of the part's triangles at simulation time t (s).
+    t -> (unit normals (f,3), areas (f,) m^2) of the part's triangles at simulation time t (s);
+    ``body_position`` (n,3) m: the spheres in the pot frame; with it the record also keeps
+    ``pot_rotation`` (n_out,3,3), the best-fit rotation pot frame -> world per output, and ``pot_axis``
+    (n_out,3), its third column (module docstring).
     """
 
-    def __init__(self, wall_name: str, particle_mass: np.ndarray, triangle_geometry) -> None:
+    def __init__(
+        self, wall_name: str, particle_mass: np.ndarray, triangle_geometry, body_position=None
+    ) -> None:
         keys = ("time", "wall_force", "wall_impulse", "wall_peak_force", "triangle_impulse",
                 "triangle_normal", "triangle_area", "com_position", "com_velocity", "bonds_intact")
+        if body_position is not None:
+            keys += ("pot_rotation",)
         super().__init__(wall_name, particle_mass, keys)
         self.triangle_geometry = triangle_geometry
+        self.body_position = None if body_position is None else np.asarray(body_position, np.float64)
         self.final_bond_intact: np.ndarray | None = None
 
     def on_output(self, frame) -> None:
@@ -71,11 +125,16 @@ class ImpactRecord(WallRecord):
         r["triangle_normal"].append(normal)
         r["triangle_area"].append(area)
         self.record_pot(frame)
+        if self.body_position is not None:
+            position = np.asarray(frame.particle_position, dtype=np.float64)
+            r["pot_rotation"].append(best_fit_rotation(self.body_position, position, self.mass))
         self.final_bond_intact = np.asarray(frame.bond_intact, dtype=bool).copy()
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The record as arrays, plus the derived per-triangle forces and pressures (module docstring)."""
         out = {k: np.asarray(v) for k, v in self.rows.items()}
+        if "pot_rotation" in out:
+            out["pot_axis"] = out["pot_rotation"][:, :, 2].copy()
         out.update(
             triangle_fields(
                 out["time"],
@@ -161,7 +220,8 @@ def impact_metrics(arrays: dict) -> dict:
         total = normal_force[first : last + 1].sum(axis=1)
         ok = loaded_area > 0.0
         mean_pressure = float(np.mean(total[ok] / loaded_area[ok])) if np.any(ok) else 0.0
-    exit_velocity = arrays["com_velocity"][-1]
+    leave = window[1] if window is not None else len(time) - 1
+    exit_velocity = arrays["com_velocity"][leave]
     return {
         "peak_force_N": float(peak.max()) if peak.size else 0.0,
         "mean_force_N": mean_force,
@@ -182,4 +242,120 @@ def triangle_maps(arrays: dict) -> dict[str, np.ndarray]:
         "peak_force": np.linalg.norm(arrays["triangle_force"], axis=2).max(axis=0),
         "peak_pressure": arrays["triangle_pressure"].max(axis=0),
         "impulse": arrays["triangle_impulse"].sum(axis=0),
+    }
+
+
+# ------------------------------------------------------------------------------------ the pot's motion
+
+
+def best_fit_rotation(reference: np.ndarray, current: np.ndarray, weights: np.ndarray | None = None):
+    """The proper rotation R (3,3) that best takes ``reference`` (n,3) onto ``current`` (n,3) about
+    their (``weights`` (n,), e.g. masses) weighted centroids: min sum w |R (r - r0) - (c - c0)|^2
+    (Kabsch, with the reflection removed). With fewer than three non-collinear points it is not
+    unique; numpy's SVD then picks one."""
+    ref = np.asarray(reference, dtype=np.float64).reshape(-1, 3)
+    cur = np.asarray(current, dtype=np.float64).reshape(-1, 3)
+    w = np.ones(len(ref)) if weights is None else np.asarray(weights, dtype=np.float64).reshape(-1)
+    w = w / w.sum()
+    a = ref - w @ ref
+    b = cur - w @ cur
+    h = (a * w[:, None]).T @ b  # (3,3): sum w a b^T
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+
+
+def tilt_from_vertical(axis: np.ndarray) -> np.ndarray:
+    """Angle(s) in degrees between ``axis`` (3,) or (k,3) and +z: 0 upright, 180 upside down."""
+    a = np.asarray(axis, dtype=np.float64)
+    cos = a[..., 2] / np.linalg.norm(a, axis=-1)
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _turn_deg(a: np.ndarray, b: np.ndarray) -> float:
+    cos = float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+
+
+def rebound_height(
+    z: np.ndarray, vz: np.ndarray, peak_force: np.ndarray, gravity_m_s2: float
+) -> float | None:
+    """``rebound_height_m`` (module docstring) from the mass centre's height ``z`` (n_out,) m, vertical
+    speed ``vz`` (n_out,) m/s and the part's per-interval peak force (n_out,) N; None without contact."""
+    window = contact_window(peak_force)
+    if window is None:
+        return None
+    first = window[0]
+    z_touch = z[max(first - 1, 0)]
+    free = np.arange(len(z)) > first
+    free &= np.asarray(peak_force) <= 0.0
+    if not np.any(free):
+        return 0.0
+    up = np.maximum(vz[free], 0.0)
+    return float(max(0.0, np.max(z[free] - z_touch + up**2 / (2.0 * gravity_m_s2))))
+
+
+def settling(arrays: dict) -> tuple[bool, str]:
+    """Whether the pot has come to rest on the part by the end (module docstring), and why not."""
+    time = arrays["time"]
+    if len(time) < 2:
+        return False, "the run has fewer than two outputs"
+    window = contact_window(arrays["wall_peak_force"])
+    touch = time[max(window[0] - 1, 0)] if window is not None else time[0]
+    span = max(SETTLE_WINDOW_S, SETTLE_FRACTION * (time[-1] - touch))
+    start = max(0, min(int(np.searchsorted(time, time[-1] - span - 1e-12)), len(time) - 2))
+    speed = float(np.linalg.norm(arrays["com_velocity"][start:], axis=1).max())
+    axis = arrays["pot_axis"]
+    turn = max(_turn_deg(a, axis[-1]) for a in axis[start:])
+    span = (time[-1] - time[start]) * 1e3
+    if arrays["wall_peak_force"][-1] <= 0.0:
+        return False, (
+            "not resting on the part at the end (no force on it in the last output interval: in flight, "
+            "bouncing, or gone past the part)"
+        )
+    if speed > SETTLE_SPEED_M_S:
+        return False, (
+            f"still moving at the end: mass-centre speed up to {speed:.3g} m/s over the last {span:.3g} ms "
+            f"(settled: at most {SETTLE_SPEED_M_S:g} m/s); lengthen simulation.after_impact_ms"
+        )
+    if turn > SETTLE_TURN_DEG:
+        return False, (
+            f"still turning at the end: the axis turned {turn:.3g} deg over the last {span:.3g} ms "
+            f"(settled: at most {SETTLE_TURN_DEG:g} deg); lengthen simulation.after_impact_ms"
+        )
+    return True, ""
+
+
+def motion_metrics(arrays: dict, gravity_m_s2: float, axis_point: np.ndarray) -> dict:
+    """The pot-motion metrics (module docstring) from :meth:`ImpactRecord.arrays` (with ``pot_axis``):
+    ``gravity_m_s2`` m/s^2 (along -z), ``axis_point`` (3,) m: a point on the part's vertical axis.
+    ``upright`` and ``upright_fraction`` are left to :func:`decide` (they depend on the study's angle)."""
+    com = arrays["com_position"]
+    vel = arrays["com_velocity"]
+    axis = arrays["pot_axis"]
+    settled, note = settling(arrays)
+    tilt_end = float(tilt_from_vertical(axis[-1]))
+    offset_end = float(np.hypot(*(com[-1, :2] - np.asarray(axis_point, dtype=np.float64)[:2])))
+    return {
+        "rebound_height_m": rebound_height(com[:, 2], vel[:, 2], arrays["wall_peak_force"], gravity_m_s2),
+        "release_tilt_deg": float(tilt_from_vertical(axis[0])),
+        "tilt_at_end_deg": tilt_end,
+        "offset_at_end_m": offset_end,
+        "settled": settled,
+        "settle_note": note,
+        "final_tilt_deg": tilt_end if settled else None,
+        "rest_offset_m": offset_end if settled else None,
+    }
+
+
+def decide(row: dict, upright_tilt_deg: float = UPRIGHT_TILT_DEG) -> dict:
+    """``row`` with ``upright`` (final tilt below ``upright_tilt_deg``, degrees; None unsettled) and
+    ``upright_fraction`` (1.0, 0.0 or None) and the angle used, ``upright_tilt_deg``."""
+    tilt = row.get("final_tilt_deg")
+    upright = None if tilt is None else bool(tilt < upright_tilt_deg)
+    return {
+        **row,
+        "upright": upright,
+        "upright_fraction": None if upright is None else float(upright),
+        "upright_tilt_deg": float(upright_tilt_deg),
     }

@@ -13,6 +13,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from workbench.impact.timing import simulated_duration
 from workbench.recording import RerunRecorder, output_count
 from workbench.recording.colormap import viridis
 from workbench.recording.rerun_recorder import TIMELINE
@@ -39,8 +40,6 @@ def blueprint() -> rrb.Blueprint:
 def part_recorder(path, pc, model) -> RerunRecorder:
     """A recorder for the condition ``pc`` (a PreparedCondition), before the run; the particles on the
     default stride for the run's outputs."""
-    from workbench.impact.condition import simulated_duration
-
     speed = float(np.linalg.norm(pc.impact_velocity))
     return RerunRecorder(
         path,

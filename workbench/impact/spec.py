@@ -6,13 +6,15 @@ name = "jaw-angle"
 rank_by = "peak_force_N"            # a metric of workbench.impact.metrics.METRICS
 rank_order = "ascending"            # optional: default is the metric's better direction
 record_worst = true                 # re-run the worst condition with a Rerun recording
+upright_tilt_deg = 30.0             # a settled pot tilted less than this from vertical is upright
 
 [pot]
 card = "sunflower-pot-50@1.0.0"
 particle_radius_mm = 2.5            # optional: the card's particle model otherwise
 tilt_axis = "x"                     # the conditions' tilts turn the pot about this axis
 card_samples = 3                    # optional: every condition on 3 cards drawn from the card's
-                                    # calibration solution set (2 or more; see workbench.impact.samples)
+                                    # calibration posterior, else its solution set (2 or more; see
+                                    # workbench.impact.samples)
 
 [[parts]]
 name = "duckbill-30"
@@ -164,7 +166,7 @@ class PotSpec(BaseModel):
     card_samples: int | None = Field(
         default=None,
         description="run every condition on this many cards drawn from the card's calibration "
-        "solution set (2 or more; workbench.impact.samples)",
+        "posterior, else its solution set (2 or more; workbench.impact.samples)",
     )
 
     @field_validator("card_samples")
@@ -273,6 +275,12 @@ class StudyHeader(BaseModel):
         default=None, description="None: the metric's better direction (lower force and damage first)"
     )
     record_worst: bool = Field(default=True, description="re-run the worst condition with a recording")
+    upright_tilt_deg: float = Field(
+        default=30.0,
+        gt=0.0,
+        le=180.0,
+        description="a settled pot tilted less than this from vertical counts as upright, degrees",
+    )
 
     @field_validator("rank_by")
     @classmethod
@@ -314,14 +322,21 @@ class ImpactStudy(BaseModel):
         return self.model_copy(update={"parts": parts})
 
 
+#: the branch labels pydantic puts into an error's location for a plain union (`float | int | bool`)
+_BRANCH_LABELS = {"float", "int", "bool", "str", "none"}
+
+
 def _format_errors(err: ValidationError) -> str:
     lines = []
     for e in err.errors():
-        loc = ".".join(str(x) for x in e["loc"])
+        # a union's branch labels (`float`, `list[...]`) are no fields: left out
+        loc = ".".join(str(x) for x in e["loc"] if x not in _BRANCH_LABELS and "[" not in str(x))
         msg = e["msg"].removeprefix("Value error, ")
         got = e.get("input")
         shown = "" if isinstance(got, dict) or e["type"] == "missing" else f" (got {got!r})"
-        lines.append(f"{loc or 'study'}: {msg}{shown}")
+        line = f"{loc or 'study'}: {msg}{shown}"
+        if line not in lines:
+            lines.append(line)
     return "; ".join(lines)
 
 

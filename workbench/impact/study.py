@@ -2,7 +2,8 @@
 
 ``plan_study`` checks everything that can be wrong before anything runs (cards and their
 interactions, part files and sample options, that the pot aimed as asked meets the part, that the
-output folder can be written, with ``pot.card_samples`` that the card has a calibration solution set)
+output folder can be written, with ``pot.card_samples`` that the card has a calibration posterior or
+solution set)
 and lists the points (with card samples: every condition once per drawn card,
 :mod:`workbench.impact.samples`); ``run_study`` runs them on
 :func:`workbench.executors.run_points` (checkpointed in ``OUT/checkpoint.jsonl``: a rerun resumes,
@@ -25,9 +26,10 @@ from materials import CardError, Library, MaterialCard
 from workbench.drop import resolve
 from workbench.drop.setup import DropError
 from workbench.impact.condition import Condition, drop_config
+from workbench.impact.metrics import decide
 from workbench.impact.parts import build_part
 from workbench.impact.placement import MissError, place
-from workbench.impact.samples import CardSample, sample_cards
+from workbench.impact.samples import CardSample, draws_of, sample_cards
 from workbench.impact.spec import ImpactError, ImpactStudy, PartSpec, PotSpec, SimulationSpec
 
 CHECKPOINT = "checkpoint.jsonl"
@@ -137,12 +139,13 @@ def plan_study(
     radius = rd.particle_radius
     notes.extend(_notes(study, pot_card, radius))
     if samples:
-        sol = pot_card.calibration.extra["solution_set"]
+        src = draws_of(pot_card)
+        where = "posterior" if src.source == "posterior" else "solution set"
         notes.append(
             f"pot: every condition runs on {len(samples)} cards drawn (seed {study.pot.seed}) from "
-            f"{pot_card.ref}'s calibration solution set ({sol.get('model', '?')}, factors "
-            f"{', '.join(sol['factors'])}; entries {', '.join(str(s.index) for s in samples)} of "
-            f"{len(sol['samples'])}), each an unreleased {samples[0].card.ref} with its own content hash"
+            f"{pot_card.ref}'s calibration {where} ({src.model}, factors "
+            f"{', '.join(src.factors)}; entries {', '.join(str(s.index) for s in samples)} of "
+            f"{len(src.entries)}), each an unreleased {samples[0].card.ref} with its own content hash"
         )
     checked = set()
     proxy = _pot_proxy(pot_card)
@@ -273,7 +276,9 @@ class StudyResult:
     know; ``uncertainty``: per part, ``uncertainty`` -> metric -> ``mean``, ``low``, ``high``
     (:func:`workbench.impact.compare.uncertainty`); ``ranking_confidence``: how often the first part
     beats the second (:func:`workbench.impact.compare.ranking_confidence`, None with one part);
-    ``card_samples``: the drawn cards (index, ref, hash, values)."""
+    ``card_samples``: the drawn cards (index, ref, hash, values, source); ``ranking_confidence_by_metric``:
+    per metric, the same for that metric in its own better direction
+    (:func:`workbench.impact.compare.ranking_confidence_by_metric`, {} with one part)."""
 
     rows: list[dict]
     ranking: list[dict]
@@ -283,6 +288,7 @@ class StudyResult:
     uncertainty: dict = field(default_factory=dict)
     ranking_confidence: dict | None = None
     card_samples: list[dict] = field(default_factory=list)
+    ranking_confidence_by_metric: dict = field(default_factory=dict)
 
 
 def run_study(
@@ -312,24 +318,27 @@ def run_study(
         progress=progress,
         label=f"impact {study.study.name}",
     )
+    rows = [decide(r, study.study.upright_tilt_deg) for r in rows]
     ranking = compare.rank(rows, study.study.rank_by, study.study.rank_order)
     spread = compare.uncertainty(rows)
     confidence = compare.ranking_confidence(rows, ranking)
-    files = compare.write_outputs(plan, rows, ranking, spread, confidence)
+    by_metric = compare.ranking_confidence_by_metric(rows, ranking)
+    files = compare.write_outputs(plan, rows, ranking, spread, confidence, by_metric)
     worst = compare.worst_row(rows, study.study.rank_by, study.study.rank_order)
     record = study.study.record_worst if record_worst is None else record_worst
     if record and worst is not None:
         files["worst_recording"], again = record_condition(plan, worst["index"], plan.out / "worst.rrd")
+        again = decide(again, study.study.upright_tilt_deg)
         metric = study.study.rank_by
-        if again[metric] != worst[metric]:
+        if again[metric] is not None and again[metric] != worst[metric]:
             plan.notes.append(
                 f"the recorded worst case gave {metric} = {again[metric]:.6g}, the study run "
                 f"{worst[metric]:.6g} (a re-run on {study.simulation.device} differs by round-off)"
             )
-    compare.write_summary(plan, rows, ranking, worst, files, spread, confidence)
+    compare.write_summary(plan, rows, ranking, worst, files, spread, confidence, by_metric)
     files["summary"] = plan.out / "study.json"
     samples = [s.summary() for s in plan.card_samples]
-    return StudyResult(rows, ranking, files, worst, plan.notes, spread, confidence, samples)
+    return StudyResult(rows, ranking, files, worst, plan.notes, spread, confidence, samples, by_metric)
 
 
 def record_condition(plan: Plan, index: int, rrd: Path) -> tuple[Path, dict]:
