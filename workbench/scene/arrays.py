@@ -564,8 +564,8 @@ def _object_problems(block: str, items: Any, base_dir: str | None) -> tuple[list
     """Validate entries with the per-object pydantic models: (problem lines, models)."""
     from pydantic import BaseModel, ValidationError
 
+    from workbench.scene.entries import BondSpec, SphereSpec
     from workbench.scene.errors import explain
-    from workbench.scene.spec import BondSpec, SphereSpec
 
     class _Objects(BaseModel):
         spheres: list[SphereSpec] = []

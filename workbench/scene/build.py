@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from workbench import __version__
+from workbench.scene.errors import SpecError
 from workbench.scene.resolve import ResolvedScene, resolve_scene
 from workbench.scene.spec import SceneSpec
 
@@ -137,6 +139,29 @@ def _add_sphere_bonds(b: Any, spec: SceneSpec, sphere_ids: np.ndarray) -> None:
         b.add_bonds(sphere_ids[spec.bonds.pairs], **spec.bonds.parameters())
 
 
+#: the most steps a run may take: beyond 2^53, step x time step no longer counts every step exactly
+MAX_STEPS = 2**53
+
+
+def _check_steps(spec: SceneSpec, dt: float) -> None:
+    """Refuse a time step that is not a finite number > 0 s, or a duration that takes more than
+    MAX_STEPS steps of it, naming the field."""
+    sim = spec.simulation
+    field = "simulation.time_step" if sim.time_step is not None else "simulation.rayleigh_fraction"
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise SpecError(
+            [f"{field}: the time step is {dt!r} s; the materials and this value give no usable step"]
+        )
+    steps = sim.duration / dt
+    if not steps <= MAX_STEPS:
+        raise SpecError(
+            [
+                f"simulation.duration: {sim.duration:g} s takes {steps:.3g} steps of {dt:.3g} s, "
+                f"more than the {MAX_STEPS:.3g} a run can count"
+            ]
+        )
+
+
 def build_resolved(scene: ResolvedScene, device: str = "cpu", options: Any = None):
     """Build and finalize the engine model of a resolved scene. Returns (model, Provenance)."""
     from workbench.engine import SceneBuilder
@@ -178,6 +203,7 @@ def build_resolved(scene: ResolvedScene, device: str = "cpu", options: Any = Non
         else:
             b.add_mesh_wall(wall.name, ids[wall.material], wall.vertices, wall.faces, motion=wall.motion)
     model = b.finalize(device=device, options=options if options is not None else engine_options(spec))
+    _check_steps(spec, float(model.time_step))
     resolved = spec.model_dump(mode="json")
     resolved["resolved"] = scene.summary()
     notes = list(scene.notes) + [

@@ -105,6 +105,8 @@ def vector(description: str, unit: str, default: Any = ...) -> Any:
 def _nonzero(value: tuple[float, float, float]) -> tuple[float, float, float]:
     if math.hypot(*value) == 0.0:
         raise ValueError("must not be the zero vector")
+    if not math.isfinite(sum(v * v for v in value)):  # normalised as v / sqrt(v . v) where it is used
+        raise ValueError(f"components too large to normalise (their squares overflow), got {list(value)}")
     return value
 
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from workbench.scene.checks import runnable_problems
 from workbench.scene.errors import SpecError
 from workbench.scene.spec import (
     BodySpec,
@@ -452,4 +453,8 @@ def resolve_scene(spec: SceneSpec, library: Any = None) -> ResolvedScene:
         for name, count in zip(spec.spheres.material_names, counts.tolist(), strict=True)
         if mats[name].density_kind == "bulk"
     ]
-    return ResolvedScene(spec, mats, interactions, bodies, walls, notes)
+    scene = ResolvedScene(spec, mats, interactions, bodies, walls, notes)
+    problems = runnable_problems(scene)
+    if problems:
+        raise SpecError(problems)
+    return scene

@@ -15,9 +15,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
-    BaseModel,
     BeforeValidator,
-    ConfigDict,
     Field,
     PlainSerializer,
     PlainValidator,
@@ -36,14 +34,11 @@ from workbench.scene.arrays import (
     parse_bonds,
     parse_spheres,
 )
+from workbench.scene.entries import BondSpec, SphereSpec, _Model
 from workbench.scene.quantities import direction, quantity, vector
 
 LENGTH_UNITS = ("mm", "cm", "m", "in")
 _NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 def _check_name(value: str) -> str:
@@ -54,7 +49,9 @@ def _check_name(value: str) -> str:
 
 def resolve_file(value: str, info: ValidationInfo) -> str:
     """Resolve a path relative to the spec file's folder (validation context `base_dir`) and check that it
-    can be read. Returns the absolute path."""
+    can be read. Returns the absolute path (None, an optional file given as null, stays None)."""
+    if value is None:
+        return None
     base = Path((info.context or {}).get("base_dir") or ".")
     path = Path(value).expanduser()
     if not path.is_absolute():
@@ -166,20 +163,6 @@ class InteractionSpec(_Model):
 # ------------------------------------------------------------------------------------------ loose spheres
 
 
-class SphereSpec(_Model):
-    """One loose sphere."""
-
-    material: str = Field(description="Material name (a key of [materials]) [-]")
-    radius: quantity("Radius", "m", gt=0.0)
-    position: vector("Centre position", "m")
-    velocity: vector("Initial velocity", "m/s", default=(0.0, 0.0, 0.0))
-    angular_velocity: vector("Initial angular velocity", "rad/s", default=(0.0, 0.0, 0.0))
-    kinematic: bool = Field(
-        False, description="Keep the given velocity and angular velocity whatever acts [-]"
-    )
-    force: vector("Constant external force", "N", default=(0.0, 0.0, 0.0))
-
-
 class BondParameters(_Model):
     """Parallel-bond parameters; absent values come from the body's material card."""
 
@@ -188,24 +171,6 @@ class BondParameters(_Model):
     normal_strength: quantity("Critical normal stress", "Pa", gt=0.0, default=None)
     shear_strength: quantity("Critical shear stress", "Pa", gt=0.0, default=None)
     radius: quantity("Bond radius", "m", gt=0.0, default=None)
-
-
-class BondSpec(_Model):
-    """A parallel bond between two loose spheres, formed at t = 0 with zero load."""
-
-    spheres: tuple[int, int] = Field(description="Indices into `spheres` (0-based) [-]")
-    normal_stiffness: quantity("Normal stiffness per unit area", "N/m^3", gt=0.0)
-    shear_stiffness: quantity("Shear stiffness per unit area", "N/m^3", gt=0.0)
-    normal_strength: quantity("Critical normal stress", "Pa", gt=0.0)
-    shear_strength: quantity("Critical shear stress", "Pa", gt=0.0)
-    radius: quantity("Bond radius", "m", gt=0.0)
-
-    @field_validator("spheres")
-    @classmethod
-    def _distinct(cls, value: tuple[int, int]) -> tuple[int, int]:
-        if value[0] == value[1]:
-            raise ValueError(f"must name two different spheres, got {list(value)}")
-        return value
 
 
 _VEC = tuple[float, float, float]
