@@ -300,6 +300,21 @@ def _resolve_body(spec: SceneSpec, i: int, mat: ResolvedMaterial, problems: list
             f"got {contact:g} m"
         )
         return None
+    packing_radius = None
+    if assembly == "gapped":
+        if body.packing_radius is not None:
+            packing_radius = body.packing_radius
+        elif pm is not None:
+            packing_radius = pm.packing_radius_for(radius, contact)
+    elif body.packing_radius is not None:
+        problems.append(f"{path}.packing_radius: applies to assembly 'gapped' only")
+        return None
+    if packing_radius is not None and not radius < packing_radius <= contact * (1 + 1e-12):
+        problems.append(
+            f"{path}.packing_radius: {packing_radius:g} m; allowed particle_radius ({radius:g} m) < "
+            f"packing_radius <= contact_radius ({contact:g} m)"
+        )
+        return None
     bond = None
     if body.bonded:
         card_bond = getattr(card, "bond", None) if card is not None else None
@@ -321,7 +336,7 @@ def _resolve_body(spec: SceneSpec, i: int, mat: ResolvedMaterial, problems: list
     try:
         pk = fill_solid(
             solid, particle_radius=radius, packing=packing, contact_radius=contact, seed=seed,
-            assembly=assembly,
+            assembly=assembly, packing_radius=packing_radius,
         )
     except MeshError as exc:
         problems.append(f"{path}: cannot fill the {'file' if body.file else 'shape'} with particles: {exc}")

@@ -415,6 +415,13 @@ class BodySpec(_Model):
         description="'touching': spheres packed at particle_radius; 'gapped': packed at contact_radius, "
         "physical spheres of particle_radius (bonds bridge the gaps); absent: the card's or 'touching' [-]",
     )
+    packing_radius: quantity(
+        "Gapped: radius the spheres are packed at, particle_radius < packing_radius <= contact_radius; "
+        "absent: the card's (kept in ratio to the contact radius), else contact_radius",
+        "m",
+        gt=0.0,
+        default=None,
+    )
     seed: int | None = Field(None, ge=0, description="Packing seed; absent: simulation.seed [-]")
     pose: PoseSpec | None = Field(None, description="Placement of the filled shape (shape frame -> world)")
     velocity: vector("Initial velocity of the body's mass centre", "m/s", default=(0.0, 0.0, 0.0))
