@@ -99,19 +99,45 @@ def measurement_table(card: MaterialCard) -> list[str]:
     ]
 
 
+def posterior_by_path(card: MaterialCard) -> dict[str, dict]:
+    """Per parameter path, the posterior ``{"median", "interval_90"}`` of a Bayesian calibration
+    (``calibration.extra.posterior.summary``, by factor name; a factor's ``also`` paths share it);
+    {} when the card has none."""
+    c = card.calibration
+    summary = (c.extra.get("posterior") or {}).get("summary") if c is not None else None
+    if not isinstance(summary, dict):
+        return {}
+    out = {}
+    for f in c.factors:
+        extra = f.model_extra or {}
+        p = summary.get(extra.get("name"))
+        if isinstance(p, dict) and "median" in p and "interval_90" in p:
+            for path in [f.path, *extra.get("also", [])]:
+                out[path] = p
+    return out
+
+
 def table(card: MaterialCard) -> str:
     """A plain-text table of the card's parameters (SI units), with identity and target."""
     lines = [f"{card.ref}  sha256 {card.content_hash}"]
     if card.description:
         lines.append(card.description)
     lines.append(f"density kind: {card.density_kind}")
-    header = ("parameter", "value", "unit", "source", "range")
+    header: tuple[str, ...] = ("parameter", "value", "unit", "source", "range")
+    posterior = posterior_by_path(card)
+    if posterior:
+        header += ("posterior median", "posterior 90 %")
     body = []
     for r in rows(card):
         rng = "" if r.range is None else f"{r.range[0]:g} .. {r.range[1]:g}"
         if r.range is not None and r.range_source and r.range_source != r.source:
             rng += f" ({r.range_source})"
-        body.append((r.path, f"{r.value:g}", r.unit, r.source, rng))
+        row: tuple[str, ...] = (r.path, f"{r.value:g}", r.unit, r.source, rng)
+        if posterior:
+            p = posterior.get(r.path)
+            row += ("", "") if p is None else (_g(p["median"]), f"{_g(p['interval_90'][0])} .. "
+                                                                f"{_g(p['interval_90'][1])}")
+        body.append(row)
     widths = [max(len(x[i]) for x in [header, *body]) for i in range(len(header))]
     for row in [header, tuple("-" * w for w in widths), *body]:
         lines.append("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip())

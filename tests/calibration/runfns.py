@@ -73,3 +73,50 @@ def comparable_summary(summary: dict) -> dict:
     summary.pop("timing_s")
     summary["card"].pop("path")
     return summary
+
+
+# --- stand-in responses of calibrations with several targets (workbench.calibration.responses) -------
+
+#: linear stand-ins: force = 12 + 3 u2 + 1 u4 (N), restitution = 0.3 + 0.04 u4, plus packing scatter
+LINEAR = {"force": (12.0, 3.0, 1.0), "restitution": (0.3, 0.0, 0.04)}
+#: the packing scatter amplitudes (sd of a sine over seeds is amplitude / sqrt(2))
+SCATTER = {"force": 0.05, "restitution": 0.002}
+
+
+def linear_value(kind: str, u2: float, u4: float, seed: int) -> float:
+    a, b2, b4 = LINEAR[kind]
+    return a + b2 * u2 + b4 * u4 + SCATTER[kind] * math.sin(12.9898 * (seed + 1) + (kind == "force"))
+
+
+def lin_force(card, settings, seed, *, surface, measurement_model, device) -> float:
+    return linear_value("force", coded(card, "X2"), coded(card, "X4"), seed)
+
+
+def lin_restitution(card, settings, seed, *, surface, measurement_model, device) -> float:
+    return linear_value("restitution", coded(card, "X2"), coded(card, "X4"), seed)
+
+
+def slow_lin_force(card, settings, seed, *, surface, measurement_model, device) -> float:
+    """lin_force taking a few tenths of a second, unevenly (so a kill lands inside a round)."""
+    import time
+
+    time.sleep(0.15 + 0.3 * ((seed * 7) % 5) / 4)
+    return lin_force(card, settings, seed, surface=surface, measurement_model=measurement_model,
+                     device=device)
+
+
+def register_standins() -> None:
+    """Register the stand-ins as responses ``lin_force``, ``lin_restitution``, ``slow_lin_force``."""
+    from workbench.calibration.responses import register_response
+
+    register_response("lin_force", lin_force, "peak_impact_force")
+    register_response("lin_restitution", lin_restitution, "restitution")
+    register_response("slow_lin_force", slow_lin_force, "peak_impact_force")
+
+
+def standin_cli_command(args: list[str]) -> list[str]:
+    """`workbench` with the stand-in responses registered, run by this interpreter (subprocess tests)."""
+    here = str(__import__("pathlib").Path(__file__).resolve().parent)
+    code = (f"import sys; sys.path.insert(0, {here!r}); import runfns; runfns.register_standins(); "
+            "from workbench.cli.main import main; main()")
+    return [sys.executable, "-c", code, *args]

@@ -243,7 +243,7 @@ def test_budget_smaller_than_start_and_one_verification_is_refused():
 def test_unknown_method_and_candidates_not_a_power_of_two():
     with pytest.raises(PlanError) as info:
         parse_plan(plan_dict(method="kriging"))
-    assert _fields(info.value) == ["method"] and "'doe' or 'surrogate'" in str(info.value)
+    assert _fields(info.value) == ["method"] and "'doe', 'surrogate' or 'bayes'" in str(info.value)
     with pytest.raises(PlanError, match="power of two") as info:
         parse_plan(plan_dict(stages={"surrogate": {"candidates": 1000}}))
     assert _fields(info.value) == ["stages.surrogate.candidates"]

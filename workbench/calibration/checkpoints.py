@@ -64,7 +64,8 @@ class CheckpointedRuns:
 
     def __call__(self, checkpoint: str, rows: list[dict[str, float]], seeds: list[list[int]]) -> list[dict]:
         """Simulate every row with each of its seeds; per row ``{"response": mean N, "responses": [N],
-        "seeds": [int]}``, in the order of ``rows``."""
+        "seeds": [int]}``, in the order of ``rows``. With several targets (the point function returns
+        ``targets``) also ``"targets": {name: mean}`` and ``"target_responses": {name: [per seed]}``."""
         points, index = [], []
         for i, (values, row_seeds) in enumerate(zip(rows, seeds, strict=True)):
             for s in row_seeds:
@@ -92,6 +93,10 @@ class CheckpointedRuns:
         for i, p, r in zip(index, points, results, strict=True):
             per_row[i]["responses"].append(float(r["response"]))
             per_row[i]["seeds"].append(p["seed"])
+            for name, v in r.get("targets", {}).items():  # several targets (ResponsesSimulator)
+                per_row[i].setdefault("target_responses", {}).setdefault(name, []).append(float(v))
         for row in per_row:
             row["response"] = float(np.mean(row["responses"]))
+            if "target_responses" in row:
+                row["targets"] = {n: float(np.mean(v)) for n, v in row["target_responses"].items()}
         return per_row

@@ -30,6 +30,8 @@ def evidence(ctx: Context, summary: dict) -> dict:
     final verification runs.
     """
     stages = summary["stages"]
+    if "bayes" in stages:
+        return _bayes_evidence(ctx, summary)
     verification = stages.get("verify_refined") or stages["verify"]
     route = _surrogate_evidence if "surrogate" in stages else _doe_evidence
     ev = route(ctx, stages, verification)
@@ -164,6 +166,73 @@ def _surrogate_evidence(ctx: Context, stages: dict, verification: dict) -> dict:
     }
 
 
+def _bayes_evidence(ctx: Context, summary: dict) -> dict:
+    """The Bayesian route's evidence: every run, the emulators, and ``extra["posterior"]``: the thinned
+    posterior ``samples`` (one mapping of factor values each), each parameter's median and 90 %
+    interval (``summary``), and per target the measurement, the emulators' predictive mean and
+    ``interval_90``, the check's simulations and whether the measurement is inside."""
+    plan = ctx.plan
+    b = summary["stages"]["bayes"]
+    drops = [t for t in ctx.targets if t.quantity == "peak_impact_force"]
+    checks = [r for r in b["runs"] if r["kind"] == "check"]
+    scatter = [r for r in b["runs"] if r["kind"] == "scatter"]
+    verification_runs = []
+    if drops:
+        name = drops[0].name
+        ref = drops[0].mean
+        verification_runs = [{"force": r[name], "seed": r["seed"],
+                              "relative_error_pct": 100.0 * (r[name] - ref) / ref,
+                              "values": {n: r[n] for n in ctx.names}} for r in checks]
+    posterior = {
+        "samples": b["posterior"]["samples"],
+        "paths": {f.name: f.paths for f in plan.factors},
+        "summary": b["posterior"]["summary"],
+        "note": b["posterior"]["note"],
+        "targets": {t["name"]: {k: t[k] for k in ("response", "surface", "measurement_model", "measured",
+                                                 "predicted", "checked", "inside", "passed")}
+                    for t in b["targets"]},
+        "check": {"passed": b["passed"], "runs": len(checks)},
+        "likelihood": b["likelihood"],
+        "discrepancy": b["discrepancy"],
+        "stopping": {"rule": f"posterior quantile shift below stages.bayes.stop_change = "
+                             f"{plan.stages.bayes.stop_change:g}", "stopped": b["stopped"],
+                     "rounds": b["rounds"]},
+    }
+    spread = {}
+    if drops:
+        forces = [r[drops[0].name] for r in scatter]
+        spread = {"seeds": [r["seed"] for r in scatter], "responses_N": forces,
+                  "mean_N": float(np.mean(forces)),
+                  "sd_N": float(np.std(forces, ddof=1)) if len(forces) > 1 else None}
+    return clean({
+        "method": (f"Bayesian calibration (Kennedy-O'Hagan, {'with' if b['discrepancy']['used'] else 'no'} "
+                   f"discrepancy term) of {len(ctx.names)} factors against {len(ctx.targets)} measurements: "
+                   f"{b['design']['start_points']} Latin-hypercube runs + "
+                   f"{b['design']['scatter_runs']} packing seeds, one Gaussian-process emulator per "
+                   "response, emcee posterior, "
+                   f"{len(b['rounds']) - 1} sequential batches, {len(checks)} predictive-check runs, "
+                   f"{b['simulations']} simulations in all"),
+        "factors": [{"path": f.path, "low": f.low, "high": f.high, "name": f.name, "label": f.label,
+                     "also": f.also, "selected": True} for f in plan.factors],
+        "design": b["design"],
+        "responses": [{"stage": "bayes", **r} for r in b["runs"] if r["kind"] != "check"],
+        "fitted_model": {"kind": "gaussian_process_emulators", "emulators": b["emulators"]},
+        "measurement_model": ctx.measurement_model,
+        "target": drops[0].mean if drops else ctx.target,
+        "verification_runs": verification_runs,
+        "produced_by": "workbench calibrate",
+        "notes": plan.note,
+        "extra": {
+            "plan": plan.model_dump(mode="json"),
+            "base_card": {"ref": ctx.card.ref, "content_hash": ctx.card.content_hash},
+            "final_values": b["values"],
+            "final_values_rule": "the kept posterior sample of highest posterior density",
+            "posterior": posterior,
+            **({"seed_spread": spread} if spread else {}),
+        },
+    })
+
+
 def particle_model_changes(card, drop: dict[str, Any]) -> dict[str, float]:
     """The calibrated values hold for the particle model they were found with: when the plan's drop
     settings override the card's particle or contact radius, the new card records the ones used
@@ -191,8 +260,9 @@ def write_card(ctx: Context, library, summary: dict) -> dict:
     from materials import CardError
 
     plan = ctx.plan
-    verification = summary["stages"].get("verify_refined") or summary["stages"]["verify"]
-    values = verification["values"]
+    stages = summary["stages"]
+    final = stages["bayes"] if "bayes" in stages else stages.get("verify_refined") or stages["verify"]
+    values = final["values"]
     changes = {p: float(values[f.name]) for f in plan.factors for p in f.paths}
     changes.update(particle_model_changes(ctx.card, plan.drop))
     note = plan.note or f"calibrated by plan {plan.name} to {ctx.target:g} N ({ctx.measurement_model})"

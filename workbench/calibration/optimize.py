@@ -278,3 +278,131 @@ def solutions_figure(model: RSMResult, optimum: Optimum, points: int = 81) -> Fi
         f"Settings predicting {optimum.target:g} +- {optimum.tolerance:g} (red), chosen point (star)"
     )
     return fig
+
+
+# --- several responses: Design-Expert's multi-response desirability ------------------------------------
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A "target" goal of one response (Design-Expert): best at ``target``, acceptable in [low, high].
+
+    ``weight`` (0.1-10) shapes both sides of the individual desirability, ``importance`` (1-5) is its
+    exponent in the overall (geometric-mean) desirability."""
+
+    name: str
+    target: float
+    low: float
+    high: float
+    weight: float = 1.0
+    importance: int = 3
+
+    def __post_init__(self):
+        if not self.low <= self.target <= self.high or not self.low < self.high:
+            raise ValueError(f"goal {self.name}: need low <= target <= high and low < high, got "
+                             f"{self.low:g}, {self.target:g}, {self.high:g}")
+        if not 0.1 <= self.weight <= 10.0 or self.importance not in (1, 2, 3, 4, 5):
+            raise ValueError(f"goal {self.name}: weight within 0.1..10 and importance 1..5")
+
+
+def goal_desirability(y, goal: Goal) -> np.ndarray:
+    """Design-Expert's target-goal desirability, shape of ``y``: ((y - L) / (T - L))^w for L <= y <= T,
+    ((U - y) / (U - T))^w for T <= y <= U, 0 outside [L, U]."""
+    y = np.asarray(y, dtype=float)
+    d = np.zeros_like(y)
+    below = (y >= goal.low) & (y <= goal.target)
+    above = (y > goal.target) & (y <= goal.high)
+    d[below] = (((y[below] - goal.low) / (goal.target - goal.low)) ** goal.weight
+                if goal.target > goal.low else 1.0)
+    d[above] = (((goal.high - y[above]) / (goal.high - goal.target)) ** goal.weight
+                if goal.high > goal.target else 1.0)
+    return d
+
+
+def overall_desirability(ds, importances) -> np.ndarray:
+    """D = (prod d_i^r_i)^(1 / sum r_i): ``ds`` (n_responses, ...) individual desirabilities, ``importances``
+    r_i (1-5). Zero where any d_i is zero."""
+    ds = np.asarray(ds, dtype=float)
+    r = np.asarray(importances, dtype=float).reshape((-1,) + (1,) * (ds.ndim - 1))
+    with np.errstate(divide="ignore"):
+        logs = np.where(ds > 0, np.log(np.where(ds > 0, ds, 1.0)), -np.inf)
+    return np.exp((r * logs).sum(axis=0) / r.sum())
+
+
+@dataclass
+class MultiOptimum:
+    """The point of highest overall desirability: coded and real values, D, and per response its
+    prediction and individual desirability."""
+
+    coded: dict[str, float]
+    real: dict[str, float] | None
+    desirability: float
+    responses: dict[str, dict]
+    reachable: bool
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return _json(dict(self.__dict__))
+
+
+def desirability_multi(models: dict[str, RSMResult], goals: list[Goal], bounds_coded=None) -> MultiOptimum:
+    """Maximise Design-Expert's overall desirability of several fitted surfaces (one per goal, on the same
+    factors) inside the coded box. Deterministic: from the fixed starts of :func:`desirability_target`
+    and the best grid points, a bounded least-squares pull towards every target (weighted by importance,
+    in units of each acceptable half-range), then a bounded Powell search on -D."""
+    if set(models) != {g.name for g in goals}:
+        raise ValueError(f"one goal per model: models {sorted(models)}, goals {[g.name for g in goals]}")
+    first = models[goals[0].name]
+    names = list(first.names)
+    for m in models.values():
+        if list(m.names) != names:
+            raise ValueError(f"every model must have the factors {names}")
+    bounds = _bounds(first, bounds_coded)
+    betas = {g.name: models[g.name].coefficients.to_numpy() for g in goals}
+
+    def preds(x) -> np.ndarray:
+        x = np.atleast_2d(x)
+        return np.array([models[g.name].model_matrix(x) @ betas[g.name] for g in goals])
+
+    def big_d(x) -> np.ndarray:
+        y = preds(x)
+        return overall_desirability([goal_desirability(y[i], g) for i, g in enumerate(goals)],
+                                    [g.importance for g in goals])
+
+    half = np.array([0.5 * (g.high - g.low) for g in goals])
+    imp = np.array([g.importance for g in goals], float)
+    aim = np.array([g.target for g in goals])
+
+    def pull(x) -> float:
+        return float(np.sum(imp * ((preds(x)[:, 0] - aim) / half) ** 2))
+
+    grid = _grid(bounds)
+    dg = big_d(grid)
+    best_grid = grid[np.lexsort((np.arange(len(grid)), -dg))[:8]]
+    starts = np.vstack([_starts(bounds), best_grid])
+    box = [tuple(b) for b in bounds]
+    best_x, best_d, best_pull = None, -1.0, np.inf
+    for x0 in starts:
+        x1 = optimize.minimize(pull, x0, method="L-BFGS-B", bounds=box).x
+        x1 = np.clip(x1, bounds[:, 0], bounds[:, 1])
+        candidates = [x1]
+        if float(big_d(x1)[0]) > 0:  # Powell on a flat D = 0 wanders; only from inside the bands
+            res = optimize.minimize(lambda x: -float(big_d(x)[0]), x1, method="Powell", bounds=box)
+            candidates.append(np.clip(res.x, bounds[:, 0], bounds[:, 1]))
+        for x in candidates:
+            d, p = float(big_d(x)[0]), pull(x)
+            if d > best_d + 1e-12 or (abs(d - best_d) <= 1e-12 and p < best_pull - 1e-12):
+                best_x, best_d, best_pull = x, d, p
+    y = preds(best_x)[:, 0]
+    responses = {
+        g.name: {"predicted": float(y[i]), "desirability": float(goal_desirability(y[i], g)),
+                 "target": g.target, "low": g.low, "high": g.high, "weight": g.weight,
+                 "importance": g.importance}
+        for i, g in enumerate(goals)
+    }
+    coded = dict(zip(names, (float(v) for v in best_x), strict=True))
+    real = real_point(first, best_x) if first.ranges else None
+    notes = [] if best_d > 0 else [
+        "no point of the box brings every response inside its acceptable range (D = 0); the point "
+        "closest to every target (importance-weighted, in acceptable half-ranges) is given"]
+    return MultiOptimum(coded, real, best_d, responses, best_d > 0, notes)

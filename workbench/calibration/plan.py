@@ -18,6 +18,20 @@ value_N = 11.78                          # N
 measurement_model = "sampled"            # "sampled" | "instantaneous" | "tekscan" | "tekscan_frame_average"
 tolerance_pct = 1.0                      # verification must land within this of the target
 
+# or, several measured responses (instead of [target]; method "bayes", or "doe" with desirability):
+[[targets]]
+name = "drop_force_steel"
+response = "drop_force"                  # workbench.calibration.responses.RESPONSES: drop_force,
+                                         # restitution, friction (the last two need their studies)
+measurement = "drop_force_steel"         # the data of the base card's measurement of that name, or:
+# replicates = [10.92, 11.96, 11.82]     #   replicates (mean, standard error sd / sqrt(n)),
+# range = [0.18, 0.27]                   #   a range (mid, sd (high - low) / sqrt(12)),
+# value = 0.25                           #   a value with its standard_uncertainty
+# standard_uncertainty = 0.01
+measurement_model = "sampled"            # how the simulated value is read (default: the measurement's)
+# surface = "q235-steel"                 # partner card (default: the measurement's; the drop's plate)
+# tolerance_pct = 1.0, weight = 1.0, importance = 3   # DOE: band, desirability weight and importance
+
 [drop]                                   # DropConfig settings (besides the card and the seed)
 height_mm = 350.0
 
@@ -36,10 +50,18 @@ high = 0.85
 [stages.verify]                          # n runs at the chosen point
 [stages.refine]                          # secant search on the strongest factor if verification misses
 [stages.surrogate]                       # method = "surrogate": Latin hypercube + Gaussian process
+[stages.bayes]                           # method = "bayes": emulators, emcee posterior, predictive check
 ```
 
+The single ``[target]`` is the drop force; inside it becomes a one-entry list (``target_specs``),
+resolved against the card by ``workbench.calibration.targets.resolve_targets``. With several
+``[[targets]]`` the DOE route screens and walks the path on the first target, fits a response surface
+per target and optimises Design-Expert's multi-response desirability (``optimize.desirability_multi``);
+verification reports every target. The surrogate route takes one target only.
+
 ``method`` picks the route (``workbench calibrate --method`` overrides it): ``"doe"`` (default, the
-paper's: bracket, screening, path, rsm, optimise, verify, refine) or ``"surrogate"`` (bracket,
+paper's: bracket, screening, path, rsm, optimise, verify, refine), ``"bayes"`` (the ``bayes`` stage:
+Bayesian calibration of every target, ``workbench.calibration.stages.bayes``) or ``"surrogate"`` (bracket,
 optionally screening, then the ``surrogate`` stage: a space-filling start, a Gaussian process and
 batches of points where the target is most likely met, verified after each batch). Each stage says
 which routes it belongs to (``Stage.routes``); only those stages run and check the plan.
@@ -74,7 +96,9 @@ from pydantic import (
 )
 
 from materials.evidence import MeasurementModel
+from workbench.calibration.errors import PlanError  # noqa: F401  (re-exported)
 from workbench.calibration.stages import STAGES as _REGISTRY
+from workbench.calibration.stages.bayes import BayesStage
 from workbench.calibration.stages.optimise import OptimiseStage
 from workbench.calibration.stages.path import PathStage
 from workbench.calibration.stages.refine import RefineStage
@@ -85,6 +109,7 @@ from workbench.calibration.stages.verify import VerifyStage
 
 __all__ = [
     "METHODS",
+    "BayesStage",
     "STAGES",
     "CalibrationPlan",
     "Factor",
@@ -96,6 +121,7 @@ __all__ = [
     "ScreeningStage",
     "Stages",
     "SurrogateStage",
+    "TargetSpec",
     "VerifyStage",
     "example_names",
     "example_path",
@@ -108,22 +134,9 @@ __all__ = [
 STAGES: tuple[str, ...] = tuple(_REGISTRY)
 
 #: the calibration routes (``plan.method``)
-METHODS: tuple[str, ...] = ("doe", "surrogate")
+METHODS: tuple[str, ...] = ("doe", "surrogate", "bayes")
 
 _FACTOR_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
-
-
-class PlanError(ValueError):
-    """A calibration plan was refused. ``problems`` lists ``(field, message)`` pairs."""
-
-    def __init__(self, problems: list[tuple[str, str]] | str, source: str | None = None):
-        if isinstance(problems, str):
-            problems = [("", problems)]
-        self.problems = list(problems)
-        head = f"{source}: " if source else ""
-        lines = [f"{f}: {m}" if f else m for f, m in self.problems]
-        text = head + (lines[0] if len(lines) == 1 else f"{len(lines)} problems\n  " + "\n  ".join(lines))
-        super().__init__(text)
 
 
 class _Strict(BaseModel):
@@ -176,6 +189,71 @@ class Target(_Strict):
     tolerance_pct: float = Field(default=1.0, gt=0, le=50, description="allowed |relative error|, percent")
 
 
+class TargetSpec(_Strict):
+    """One measured response of ``[[targets]]`` (see the module docstring).
+
+    Data: exactly one of ``replicates``, ``range`` ([low, high]), ``value`` (with
+    ``standard_uncertainty``, optional) or ``measurement`` (the name of a measurement on the base card,
+    whose data, surface and measurement model are taken). Units of the response's quantity (N for the
+    drop force, dimensionless otherwise).
+    """
+
+    name: str = Field(description="short id, unique within the plan, e.g. drop_force_steel")
+    response: str = Field(description="a response of workbench.calibration.responses.RESPONSES")
+    surface: str | None = Field(default=None, description="card name of the partner material")
+    measurement_model: str | None = Field(
+        default=None, description="how the simulated value is read (default: the measurement's model)")
+    replicates: list[float] | None = None
+    range: list[float] | None = None
+    value: float | None = None
+    standard_uncertainty: float | None = Field(default=None, gt=0)
+    measurement: str | None = Field(default=None, description="take the data from this card measurement")
+    tolerance_pct: float = Field(default=1.0, gt=0, le=50,
+                                 description="DOE route: verification within this of the measured mean")
+    weight: float = Field(default=1.0, ge=0.1, le=10.0, description="desirability weight (Design-Expert)")
+    importance: int = Field(default=3, ge=1, le=5, description="desirability importance 1-5")
+    settings: dict[str, Any] = Field(default_factory=dict,
+                                     description="the study's settings (the drop force reads [drop])")
+
+    @field_validator("name")
+    @classmethod
+    def _tname(cls, v: str) -> str:
+        if not _FACTOR_NAME.match(v):
+            raise ValueError(f"{v!r} is not a target name (a letter, then letters, digits or _)")
+        return v
+
+    @field_validator("response")
+    @classmethod
+    def _response(cls, v: str) -> str:
+        from workbench.calibration.responses import RESPONSES
+
+        if v not in RESPONSES:
+            raise ValueError(f"{v!r} is not a response; choose from {', '.join(RESPONSES)}")
+        return v
+
+    @model_validator(mode="after")
+    def _data(self) -> TargetSpec:
+        given = [k for k in ("replicates", "range", "value", "measurement") if getattr(self, k) is not None]
+        if not given:
+            raise ValueError("@replicates: the target has no data; give replicates, range, value (with "
+                             "standard_uncertainty) or measurement = NAME of a base-card measurement")
+        if len(given) > 1:
+            raise ValueError(f"@{given[1]}: give one kind of data, not {' and '.join(given)}")
+        if self.replicates is not None and not self.replicates:
+            raise ValueError("@replicates: empty; give at least one value")
+        if self.range is not None:
+            if len(self.range) != 2:
+                raise ValueError(f"@range: {len(self.range)} values; give [low, high]")
+            if self.range[0] > self.range[1]:
+                raise ValueError(f"@range: low {self.range[0]:g} is above high {self.range[1]:g}; "
+                                 "give [low, high] with low <= high")
+        if self.standard_uncertainty is not None and self.value is None:
+            raise ValueError("@standard_uncertainty: is the uncertainty of `value`, which is not given")
+        if self.settings and self.response == "drop_force":
+            raise ValueError("@settings: the drop force reads the plan's [drop] table; leave settings out")
+        return self
+
+
 #: the plan's ``[stages]`` table: one ``[stages.<name>]`` per registered stage, validated by its ``Config``
 Stages = create_model(
     "Stages",
@@ -196,10 +274,12 @@ class CalibrationPlan(_Strict):
     significance: float = Field(default=0.05, gt=0, lt=0.5)
     replicates: int = Field(default=1, ge=1, le=20)
     seed: int = Field(default=0, ge=0)
-    method: Literal["doe", "surrogate"] = Field(
-        default="doe", description="the route: 'doe' (the paper's designs) or 'surrogate' (Gaussian process)"
+    method: Literal["doe", "surrogate", "bayes"] = Field(
+        default="doe", description="the route: 'doe' (the paper's designs), 'surrogate' (Gaussian process) "
+        "or 'bayes' (Bayesian calibration on Gaussian-process emulators)"
     )
     target: Target = Field(default_factory=Target)
+    targets: list[TargetSpec] = Field(default_factory=list)
     drop: dict[str, Any] = Field(default_factory=dict)
     factors: list[Factor] = Field(min_length=1)
     stages: Stages = Field(default_factory=Stages)
@@ -238,9 +318,27 @@ class CalibrationPlan(_Strict):
                 if p in paths:
                     raise ValueError(f"@factors[{i}].path: {p!r} is already varied by factor {paths[p]}")
                 paths[p] = f.name
+        if self.targets and "target" in self.model_fields_set:
+            raise ValueError("@targets: give either [target] (one drop force) or [[targets]], not both")
+        tnames = [t.name for t in self.targets]
+        for i, name in enumerate(tnames):
+            if name in tnames[:i]:
+                raise ValueError(f"@targets[{i}].name: {name!r} is used by another target")
         for stage in self.route():
             stage.check_plan(self)
         return self
+
+    @property
+    def target_specs(self) -> list[TargetSpec]:
+        """The plan's targets: ``[[targets]]``, or the single ``[target]`` as a one-entry list (the drop
+        force; its data come from the base card's target unless ``value_N`` is given)."""
+        if self.targets:
+            return list(self.targets)
+        t = self.target
+        return [TargetSpec.model_construct(
+            name="drop_force", response="drop_force", surface=None, measurement_model=t.measurement_model,
+            replicates=None, range=None, value=t.value_N, standard_uncertainty=None, measurement=None,
+            tolerance_pct=t.tolerance_pct, weight=1.0, importance=3, settings={})]
 
     # -------------------------------------------------------------------------------- helpers
 

@@ -35,6 +35,13 @@ target is most likely met, each followed by a verification, until one passes or 
 is spent; its last verification is the summary's ``verify`` entry. ``Context.workers`` tells the
 stages the pool's size.
 
+The ``"bayes"`` route: the ``bayes`` stage alone (``workbench.calibration.stages.bayes``): Gaussian-
+process emulators of every target's response, an emcee posterior, sequential batches, a posterior
+predictive check by simulation; the summary's ``targets`` has one entry per target (``measured``,
+``predicted``, ``checked``, ``inside``, ``passed``) and the card is written when every measurement lies
+inside its checked 90 % interval. With several targets (``[[targets]]``) every point evaluates each
+target's response (``simulate.ResponsesSimulator``, functions from ``responses.RESPONSES``).
+
 The new card version (``plan.new_version``) is written to the library only when verification passed
 (``workbench.calibration.newcard``). A miss is reported in the summary (``verification.passed =
 false``, ``card = null``). ``OUT/summary.json`` holds the summary, ``OUT/index.html`` the report
@@ -43,6 +50,7 @@ false``, ``card = null``). ``OUT/summary.json`` holds the summary, ``OUT/index.h
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -53,11 +61,19 @@ from workbench.calibration.checkpoints import CheckpointedRuns, point_context
 from workbench.calibration.files import clean, write_json
 from workbench.calibration.newcard import write_card
 from workbench.calibration.plan import STAGES, CalibrationPlan, PlanError
+from workbench.calibration.responses import drop_force, response_function
 from workbench.calibration.runreport import write_run_report
-from workbench.calibration.simulate import PointSimulator, check_drop, drop_response, response_from_summary
+from workbench.calibration.simulate import (
+    PointSimulator,
+    ResponsesSimulator,
+    check_drop,
+    drop_response,
+    response_from_summary,
+)
 from workbench.calibration.stages import STAGES as STAGE_CLASSES
 from workbench.calibration.stages import Context, Handovers
 from workbench.calibration.stages.base import VERIFY_SEED_OFFSET
+from workbench.calibration.targets import resolve_targets
 from workbench.executors import PointPool
 
 __all__ = [
@@ -107,18 +123,62 @@ class CalibrationRunner:
         except CardError as exc:
             raise PlanError([("new_version", str(exc))]) from None
         target = self.card.target
-        if plan.target.value_N is None and target is None:
+        if plan.target.value_N is None and target is None and not plan.targets:
             raise PlanError([("target.value_N", f"card {self.card.ref} has no target; give the value in N")])
-        if plan.target.measurement_model is None and target is None:
+        if plan.target.measurement_model is None and target is None and not plan.targets:
             raise PlanError([("target.measurement_model", f"card {self.card.ref} has no target; name one")])
-        self.target = float(plan.target.value_N if plan.target.value_N is not None else target.value)
-        self.measurement_model = plan.target.measurement_model or target.measurement_model
-        self.tolerance_pct = plan.target.tolerance_pct
+        self.targets = resolve_targets(plan, self.card)
         self.names = [f.name for f in plan.factors]
-        plate = check_drop(self.card, plan, self.library) if self.simulate is drop_response else None
-        self.context = point_context(self.card, plan, self.measurement_model, plate)
+        several = plan.method == "bayes" or bool(plan.targets)  # the point function: ResponsesSimulator
+        if not plan.targets:  # the single [target]: the drop force
+            self.target = float(plan.target.value_N if plan.target.value_N is not None else target.value)
+            self.measurement_model = plan.target.measurement_model or target.measurement_model
+            self.tolerance_pct = plan.target.tolerance_pct
+        else:
+            if plan.method == "surrogate" and len(self.targets) > 1:
+                raise PlanError([("targets", f"the surrogate route matches one target, the plan has "
+                                  f"{len(self.targets)}; use --method bayes (or doe)")])
+            # the first target leads the single-response stages (bracket, screening, path)
+            first = self.targets[0]
+            self.target, self.tolerance_pct = first.mean, first.tolerance_pct
+            forces = [t for t in self.targets if t.quantity == "peak_impact_force"]
+            self.measurement_model = (forces[0].measurement_model if forces else
+                                      target.measurement_model if target is not None else "sampled")
+        if plan.method == "bayes":
+            for t in self.targets:
+                if t.standard_error is None or not t.standard_error > 0:
+                    what = {"value": "a value without standard_uncertainty",
+                            "replicates": "a single replicate", "range": "a range of zero width"}[t.kind]
+                    raise PlanError([(t.field, f"--method bayes needs each target's uncertainty; target "
+                                      f"{t.name!r} ({t.source}) is {what}")])
+        uses_drop = any(t.response == "drop_force" for t in self.targets)
+        fns = {}
+        for t in self.targets:
+            try:
+                fns[t.name] = (_Adapted(self.simulate) if simulate is not None and t.response == "drop_force"
+                               else response_function(t.response))
+            except ValueError as exc:
+                raise PlanError([(f"{t.field}.response", str(exc))]) from None
+        real_drop = uses_drop and (self.simulate is drop_response if not several else
+                                   any(fns[t.name] is drop_force for t in self.targets))
+        plate = check_drop(self.card, plan, self.library) if real_drop else None
+        if plate is not None:
+            for t in self.targets:
+                if t.response == "drop_force" and t.surface != plate.name:
+                    raise PlanError([(f"{t.field}.surface", f"the drop's plate is {plate.name!r} ([drop]), "
+                                      f"the target's surface {t.surface!r}")])
         plate_json = plate.to_json() if plate is not None else None
-        self.fn = PointSimulator(self.card.to_json(), self.simulate, device, plate_json)
+        self.context = point_context(self.card, plan, self.measurement_model, plate)
+        if several:
+            self.context["targets"] = [json.loads(t.eval_key) for t in self.targets]
+            groups: dict[str, list] = {}
+            for t in self.targets:
+                groups.setdefault(t.eval_key, []).append(t)
+            evaluations = [([t.name for t in g], fns[g[0].name], g[0].response, g[0].surface,
+                            g[0].measurement_model, g[0].settings) for g in groups.values()]
+            self.fn = ResponsesSimulator(self.card.to_json(), evaluations, device, plate_json)
+        else:
+            self.fn = PointSimulator(self.card.to_json(), self.simulate, device, plate_json)
 
     def run(self, stop_after: str | None = None) -> dict:
         """Run the stages (up to ``stop_after``), write the summary, the card and the report."""
@@ -133,7 +193,8 @@ class CalibrationRunner:
         t_start = time.perf_counter()
         runs = CheckpointedRuns(self.out, self.fn, self.context, pool=self.pool, progress=self.progress)
         ctx = Context(self.plan, self.card, self.target, self.measurement_model, self.tolerance_pct,
-                      self.out, simulate=runs, workers=self.pool.workers if self.pool is not None else 1)
+                      self.out, simulate=runs, workers=self.pool.workers if self.pool is not None else 1,
+                      targets=self.targets)
         stages: dict[str, Any] = {}
         summary: dict[str, Any] = {
             "plan": self.plan.name,
@@ -178,6 +239,9 @@ class CalibrationRunner:
     def _verdict(self, ctx: Context, summary: dict, complete: bool, stop: str | None) -> None:
         """The summary's ``verification``, and the new ``card`` or the ``message`` saying why none."""
         stages = summary["stages"]
+        if "bayes" in stages:
+            self._bayes_verdict(ctx, summary, complete, stop)
+            return
         final = stages.get("verify_refined") or stages.get("verify")
         if final is not None:
             if "path" in stages:
@@ -186,6 +250,8 @@ class CalibrationRunner:
                 summary["significant_factors"] = stages["screening"]["selection"]["significant"]
             surrogate = stages.get("surrogate")
             verifications = surrogate["verifications"] if surrogate else [stages["verify"]]
+            if "targets" in final:
+                summary["targets"] = final["targets"]
             summary["verification"] = {
                 "values": final["values"],
                 "runs": final["runs"],
@@ -208,10 +274,34 @@ class CalibrationRunner:
             else:
                 summary["message"] = self._miss_message(summary)
 
+    def _bayes_verdict(self, ctx: Context, summary: dict, complete: bool, stop: str | None) -> None:
+        """The Bayesian route's verdict: ``targets`` (one entry per target) and the posterior
+        predictive check as ``verification``; the card when every measurement is inside."""
+        bayes = summary["stages"]["bayes"]
+        summary["targets"] = bayes["targets"]
+        summary["verification"] = {
+            "values": bayes["values"],
+            "passed": bayes["passed"],
+            "check_runs": len(bayes["targets"][0]["checked"]["values"]),
+            "inside": {t["name"]: t["inside"] for t in bayes["targets"]},
+        }
+        summary["posterior"] = bayes["posterior"]["summary"]
+        summary["card"] = None
+        if stop is not None:
+            summary["message"] = stop
+        elif complete and bayes["passed"]:
+            summary["card"] = write_card(ctx, self.library, summary)
+        elif complete:
+            summary["message"] = bayes["message"] + "; no card was written"
+
     def _miss_message(self, summary: dict) -> str:
         stages = summary["stages"]
         if "surrogate" in stages:
             return stages["surrogate"]["message"] + "; no card was written"
+        if "targets" in summary:
+            missed = ", ".join(f"{t['name']} (mean {t['mean']:.4g}, band {t['band'][0]:.4g} .. "
+                               f"{t['band'][1]:.4g})" for t in summary["targets"] if not t["passed"])
+            return f"verification missed {missed}; no card was written"
         errors = ", ".join(f"{e:+.2f}" for e in summary["verification"]["relative_error_pct"])
         design = [r["response_N"] for name, data in stages.items() if name not in ("verify", "verify_refined")
                   for r in data.get("runs", [])]
@@ -225,6 +315,17 @@ class CalibrationRunner:
             + reach
             + "; no card was written"
         )
+
+
+class _Adapted:
+    """A ``simulate(card, drop, seed, measurement_model, device) -> {"response"}`` function (the
+    runner's ``simulate``) as the drop-force response of a calibration with several targets."""
+
+    def __init__(self, simulate: Callable):
+        self.simulate = simulate
+
+    def __call__(self, card, settings, seed, *, surface, measurement_model, device) -> float:
+        return float(self.simulate(card, settings, seed, measurement_model, device)["response"])
 
 
 def run_calibration(

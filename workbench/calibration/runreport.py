@@ -22,6 +22,14 @@ def summary_text(summary: dict) -> str:
         + (" on the surrogate route (Gaussian process)." if summary.get("method") == "surrogate" else ".")
     ]
     ver = summary.get("verification")
+    if summary.get("method") == "bayes":
+        lines[0] = lines[0].rstrip(".") + " on the Bayesian route (Gaussian-process emulators, emcee)."
+        for t in summary.get("targets", []):
+            lo, hi = t["checked"]["interval_90"]
+            lines.append(f"{t['name']}: measured {t['measured']['value']:.4g}, predicted "
+                         f"{t['predicted']['mean']:.4g}, checked 90 % interval {lo:.4g} .. {hi:.4g}: "
+                         + ("inside" if t["inside"] else "OUTSIDE"))
+        ver = None
     if ver is not None:
         verdict = "PASSED" if ver["passed"] else "MISSED"
         lines.append(

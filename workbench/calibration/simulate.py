@@ -15,7 +15,7 @@ from typing import Any
 
 from workbench.calibration.files import json_default
 
-__all__ = ["PointSimulator", "check_drop", "drop_response", "response_from_summary"]
+__all__ = ["PointSimulator", "ResponsesSimulator", "check_drop", "drop_response", "response_from_summary"]
 
 
 def response_from_summary(summary: dict[str, Any], measurement_model: str) -> float:
@@ -51,7 +51,7 @@ def check_drop(card, plan, library) -> Any:
     """
     from pydantic import ValidationError
 
-    from workbench.calibration.plan import PlanError
+    from workbench.calibration.errors import PlanError
     from workbench.drop import DropConfig, DropError, resolve
 
     try:
@@ -96,3 +96,41 @@ class PointSimulator:
         if not math.isfinite(response):
             raise ValueError(f"the simulation gave a non-finite response {response!r}")
         return out
+
+
+class ResponsesSimulator:
+    """Picklable point function of a calibration with several targets: derives the point's card and
+    evaluates every target's response at the point's seed (targets reading the same simulation, equal
+    ``ResolvedTarget.eval_key``, share one evaluation).
+
+    ``evaluations``: ``(target names, function, response, surface, measurement_model, settings)`` per
+    distinct simulation; the drop force gets the plan's ``[drop]`` (from the point's context) with the
+    resolved plate card. Returns ``{"response": the first target's value, "targets": {name: value}}``.
+    """
+
+    def __init__(self, card_json: str, evaluations: list[tuple], device: str, plate_json: str | None = None):
+        self.card_json = card_json
+        self.evaluations = evaluations
+        self.device = device
+        self.plate_json = plate_json
+
+    def __call__(self, point: dict) -> dict:
+        from materials import MaterialCard
+
+        base = MaterialCard.from_json(self.card_json)
+        ctx = point["context"]
+        changes = {p: v for name, v in point["values"].items() for p in ctx["paths"][name]}
+        card = base.derive(changes, version=ctx["version"], note="calibration design point")
+        values: dict[str, float] = {}
+        for names, fn, response, surface, model, settings in self.evaluations:
+            if response == "drop_force":
+                settings = dict(ctx["drop"])
+                if self.plate_json is not None:
+                    settings["plate_card"] = MaterialCard.from_json(self.plate_json)
+            v = float(fn(card, dict(settings), point["seed"], surface=surface, measurement_model=model,
+                         device=self.device))
+            if not math.isfinite(v):
+                raise ValueError(f"response {response!r} on {surface} gave a non-finite value {v!r}")
+            values.update({n: v for n in names})
+        first = next(iter(values.values()))
+        return {"response": first, "targets": values}

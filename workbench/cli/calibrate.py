@@ -1,12 +1,16 @@
 """`workbench calibrate`: run a calibration plan end to end and write the calibrated card.
 
-    workbench calibrate PLAN.toml [--method doe|surrogate] [--out DIR] [--stage NAME]
+    workbench calibrate PLAN.toml [--method doe|surrogate|bayes] [--out DIR] [--stage NAME]
                         [--workers N | --scheduler ADDRESS] [--library DIR] [--device cpu|cuda:0] [--json]
     workbench calibrate --example paper [--out DIR] ...
 
 ``--method`` picks the route, replacing the plan's ``method``: ``doe`` (the paper's designs) or
 ``surrogate`` (a Gaussian process on a space-filling start, batches of ``--workers`` points, a
-verification after each; ``[stages.surrogate]`` in the plan).
+verification after each; ``[stages.surrogate]`` in the plan) or ``bayes`` (Bayesian calibration of
+every ``[[targets]]`` entry on Gaussian-process emulators, emcee posterior, sequential batches of
+``--workers`` points, a posterior predictive check by simulation; ``[stages.bayes]``). With ``bayes``,
+``--json`` has ``targets``: per target ``measured``, ``predicted`` (mean, ``interval_90``),
+``checked`` (the check's simulations: mean, ``interval_90``), ``inside`` and ``passed``.
 
 Running the same command again after a crash or Ctrl-C resumes from the checkpoints in
 ``DIR/checkpoints``: finished simulations are neither lost nor repeated. ``--stage NAME`` stops after
@@ -18,8 +22,8 @@ summary, with each verification run's relative error against the target in perce
 trying an example never changes which card ``workbench drop`` uses.
 
 Exit status: 0 when the calibration is verified (or stopped early as asked), 2 when the
-verification missed the target or the bracket found it out of reach (no card is written), 1 for bad
-input or a failed simulation.
+verification (bayes: the predictive check) missed the target or the bracket found it out of reach
+(no card is written), 1 for bad input or a failed simulation.
 """
 
 from __future__ import annotations
@@ -54,6 +58,24 @@ def _print_table(summary: dict) -> None:
                       f"simulations of the stage; length scales (fraction of range, shortest first): "
                       f"{scales}")
     ver = summary.get("verification")
+    if summary.get("method") == "bayes" and summary.get("targets"):
+        table = Table(title="Targets: posterior predictive (emulators) and check (runs at posterior draws)")
+        for col in ("target", "measured", "predicted", "predicted 90 %", "checked", "checked 90 %", "inside"):
+            table.add_column(col, justify="right")
+        for t in summary["targets"]:
+            m = t["measured"]
+            measured = (f"{m['range'][0]:.4g} .. {m['range'][1]:.4g}" if "range" in m
+                        else f"{m['value']:.4g} +- {m['standard_error']:.2g}")
+            p, c = t["predicted"], t["checked"]
+            table.add_row(t["name"], measured, f"{p['mean']:.4g}",
+                          f"{p['interval_90'][0]:.4g} .. {p['interval_90'][1]:.4g}", f"{c['mean']:.4g}",
+                          f"{c['interval_90'][0]:.4g} .. {c['interval_90'][1]:.4g}",
+                          "yes" if t["inside"] else "NO")
+        console.print(table)
+        for n, v in summary.get("posterior", {}).items():
+            console.print(f"{n}: posterior median {v['median']:.6g}, 90 % {v['interval_90'][0]:.6g} .. "
+                          f"{v['interval_90'][1]:.6g} (card value {ver['values'][n]:.6g})")
+        ver = None
     if ver is not None:
         table = Table(title="Verification" + (" (after refinement)" if ver["refined"] else ""))
         for col in ("run", "seed", "force N", "error %"):
@@ -88,7 +110,7 @@ def _print_table(summary: dict) -> None:
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
 @click.option("--quiet", is_flag=True, help="no progress display")
 def calibrate(plan, example, method, out_dir, stage, workers, scheduler, library, device, as_json, quiet):
-    """Calibrate a card against a measured drop force by the plan in PLAN (TOML)."""
+    """Calibrate a card against measured responses (drop force, ...) by the plan in PLAN (TOML)."""
     from materials import CardError, Library
     from workbench.calibration.plan import PlanError, example_path, load_plan
     from workbench.calibration.runner import run_calibration

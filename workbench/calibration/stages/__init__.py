@@ -5,7 +5,8 @@ To add a stage: a module here with a :class:`~workbench.calibration.stages.base.
 order where it runs. The plan then accepts ``[stages.<name>]``, ``workbench calibrate --stage``
 offers it, and the runner runs it, on the routes its ``routes`` (``Stage.on_route``) name: the
 plan's ``method``, ``"doe"`` (bracket, screening, path, rsm, optimise, verify, refine) or
-``"surrogate"`` (bracket, optionally screening, surrogate). See docs/interfaces.md (calibration runner).
+``"surrogate"`` (bracket, optionally screening, surrogate) or
+``"bayes"`` (bayes). See docs/interfaces.md (calibration runner).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from workbench.calibration.stages.base import (
     StageConfig,
     StageResult,
 )
+from workbench.calibration.stages.bayes import Bayes
 from workbench.calibration.stages.bracket import Bracket
 from workbench.calibration.stages.optimise import Optimise
 from workbench.calibration.stages.path import TargetPath
@@ -31,5 +33,5 @@ __all__ = ["STAGES", "Context", "Handovers", "Stage", "StageConfig", "StageResul
 #: every stage, by name, in the order a calibration runs them
 STAGES: dict[str, type[Stage]] = {
     cls.name: cls
-    for cls in (Bracket, Screening, Surrogate, TargetPath, ResponseSurface, Optimise, Verify, Refine)
+    for cls in (Bracket, Screening, Surrogate, Bayes, TargetPath, ResponseSurface, Optimise, Verify, Refine)
 }

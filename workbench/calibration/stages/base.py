@@ -23,7 +23,6 @@ from workbench.calibration.files import clean, write_csv, write_json
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from workbench.calibration.plan import CalibrationPlan
     from workbench.calibration.report import Section
 
 __all__ = [
@@ -35,6 +34,10 @@ __all__ = [
     "StageResult",
     "check_matrix",
 ]
+
+#: a ``workbench.calibration.plan.CalibrationPlan``; not imported, since plan.py imports the stages (the
+#: arrows run plan -> stages only)
+Plan = Any
 
 #: verification and refinement runs use packing seeds from plan.seed + VERIFY_SEED_OFFSET
 VERIFY_SEED_OFFSET = 1000
@@ -83,9 +86,11 @@ class Context:
     each row (``{factor: value}``, every factor) with each of its seeds, checkpointed in
     ``OUT/checkpoints/<checkpoint>.jsonl``; per row ``{"response": mean N, "responses", "seeds"}``.
     ``workers``: how many points the runner's pool runs side by side (the surrogate's batch size).
+    ``targets``: the plan's targets (``workbench.calibration.targets.ResolvedTarget``), in plan order;
+    with several, each simulated row also has ``"targets": {name: mean}``.
     """
 
-    plan: CalibrationPlan
+    plan: Plan
     card: Any
     target: float
     measurement_model: str
@@ -93,6 +98,7 @@ class Context:
     out: Path
     simulate: Callable[[str, list[dict[str, float]], list[list[int]]], list[dict]]
     workers: int = 1
+    targets: list = field(default_factory=list)
 
     @property
     def names(self) -> list[str]:
@@ -168,18 +174,18 @@ class Stage(ABC):
     routes: ClassVar[tuple[str, ...]] = ("doe",)
 
     @classmethod
-    def on_route(cls, plan: CalibrationPlan) -> bool:
+    def on_route(cls, plan: Plan) -> bool:
         """Whether this stage is part of the plan's route (``plan.method`` in ``routes``). A stage off
         the route never runs, and its :meth:`check_plan` is not asked."""
         return plan.method in cls.routes
 
     @classmethod
-    def check_plan(cls, plan: CalibrationPlan) -> None:
+    def check_plan(cls, plan: Plan) -> None:
         """Refuse a plan this stage cannot run, before anything runs: raise ``ValueError("@field:
         message")`` (``field`` as in the plan, e.g. ``stages.rsm.design``). Called by plan validation."""
         return None
 
-    def config(self, plan: CalibrationPlan) -> Any:
+    def config(self, plan: Plan) -> Any:
         """This stage's settings in ``plan``."""
         return getattr(plan.stages, self.name)
 

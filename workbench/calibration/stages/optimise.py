@@ -103,6 +103,12 @@ def solution_set(ctx: Context, model) -> dict:
     )
 
 
+def _mid(band: tuple[float, float, float]) -> tuple[float, float, float]:
+    """(target, low, high) of a target's band (low, target, high)."""
+    low, target, high = band
+    return target, low, high
+
+
 class Optimise(Stage):
     name = "optimise"
     Config = OptimiseStage
@@ -111,6 +117,16 @@ class Optimise(Stage):
         from workbench.calibration import optimize
 
         model = done["rsm"].objects["model"]
+        models = done["rsm"].objects.get("models") or {}
+        if models:  # several targets: Design-Expert's multi-response desirability
+            goals = [optimize.Goal(t.name, *_mid(t.band()), weight=t.weight, importance=t.importance)
+                     for t in ctx.targets]
+            multi = optimize.desirability_multi(models, goals)
+            values = {**ctx.centre(), **multi.real}
+            data = {"optimum": multi.to_dict(), "values": values, "multi_response": True,
+                    "solution_set": solution_set(ctx, model)}
+            write_json(ctx.out / f"{self.name}.json", clean(data))
+            return StageResult(clean(data), objects={"optimum": multi, "model": model, "multi": True})
         tol = ctx.target * ctx.tolerance_pct / 100.0
         opt = optimize.desirability_target(model, ctx.target, tolerance=tol)
         values = {**ctx.centre(), **opt.real}
@@ -123,6 +139,14 @@ class Optimise(Stage):
 
         from workbench.calibration import report
 
+        if result.objects.get("multi"):
+            opt = result.data["optimum"]
+            table = pd.DataFrame(opt["responses"]).T
+            text = (f"Overall desirability D = {opt['desirability']:.4g} (geometric mean of the individual "
+                    "desirabilities, each to the power of its importance) at " + ", ".join(
+                        f"{k} = {v:.5g}" for k, v in (opt["real"] or opt["coded"]).items()) + ".")
+            return [report.Section("Multi-response optimisation (desirability)", text=text,
+                                   tables={"optimise_responses": table})]
         sections = report.optimum_sections(result.objects["model"], result.objects["optimum"])
         sol = result.data["solution_set"]
         table = pd.DataFrame(

@@ -39,7 +39,8 @@ class Refine(Stage):
 
     def applies(self, ctx: Context, done: Handovers) -> bool:
         verify = done.get("verify")
-        return verify is not None and not verify.data["passed"] and self.config(ctx.plan).enabled
+        return (verify is not None and not verify.data["passed"] and self.config(ctx.plan).enabled
+                and len(ctx.targets) <= 1)  # the secant matches one target
 
     def run(self, ctx: Context, done: Handovers) -> StageResult:
         screening = done.get("screening")

@@ -122,6 +122,12 @@ class ResponseSurface(Stage):
         results = ctx.simulate(self.name, rows, ctx.design_seeds(coded))
         y = np.array([r["response"] for r in results])
         model = analysis.rsm(coded, y, chosen, ranges=ranges, alpha=plan.significance)
+        models = {}
+        if len(ctx.targets) > 1:  # one surface per target response, on the same runs
+            for t in ctx.targets:
+                yt = np.array([r["targets"][t.name] for r in results])
+                models[t.name] = analysis.rsm(coded, yt, chosen, ranges=ranges, alpha=plan.significance,
+                                              response=t.name)
         data = {
             "design": {
                 "kind": st.design,
@@ -134,8 +140,12 @@ class ResponseSurface(Stage):
             "runs": ctx.table(chosen, coded, rows, results),
             "model": model.to_dict(),
         }
+        if models:
+            data["models"] = {n: m.to_dict() for n, m in models.items()}
+            for row, res in zip(data["runs"], results, strict=True):
+                row.update({f"{n}_value": v for n, v in res["targets"].items()})
         ctx.save(self.name, data["runs"], data)
-        return StageResult(clean(data), objects={"model": model})
+        return StageResult(clean(data), objects={"model": model, "models": models})
 
     def sections(self, result: StageResult) -> list:
         import pandas as pd

@@ -37,7 +37,9 @@ def verification(ctx: Context, values: dict[str, float], stage: str, checkpoint:
     """The verification runs at ``values``, written to ``OUT/<stage>.csv`` and ``.json``.
 
     Passed, as in the paper (its 11.77 N mean, 0.084 %), when the mean of the runs lies within the
-    tolerance of the target. ``checkpoint`` (default: ``stage``) lets the refined verification reuse
+    tolerance of the target; with several targets (``ctx.targets``), ``targets`` reports each (its
+    runs' mean inside its band: a measured range, else the mean +- its ``tolerance_pct``) and passed
+    means every one is. ``checkpoint`` (default: ``stage``) lets the refined verification reuse
     the refinement's runs.
     """
     seeds = ctx.verification_seeds()
@@ -58,6 +60,19 @@ def verification(ctx: Context, values: dict[str, float], stage: str, checkpoint:
         "passed": abs(ctx.error_pct(mean)) <= tol,
         "all_runs_within_tolerance": all(abs(t["relative_error_pct"]) <= tol for t in table),
     }
+    if len(ctx.targets) > 1:  # every target: its runs' mean inside its band (range, or +- tolerance)
+        data["targets"] = []
+        for t in ctx.targets:
+            ys = [r["targets"][t.name] for r in results]
+            low, _, high = t.band()
+            mean_t = float(np.mean(ys))
+            data["targets"].append({
+                "name": t.name, "response": t.response, "measured": t.measured(), "band": [low, high],
+                "values": ys, "mean": mean_t, "relative_error_pct": 100.0 * (mean_t - t.mean) / t.mean,
+                "passed": bool(low <= mean_t <= high)})
+        data["passed"] = all(t["passed"] for t in data["targets"])
+        for row, r in zip(table, results, strict=True):
+            row.update({f"{n}_value": v for n, v in r["targets"].items()})
     write_csv(ctx.out / f"{stage}.csv", [{**t, **{n: values[n] for n in ctx.names}} for t in table])
     write_json(ctx.out / f"{stage}.json", clean(data))
     return clean(data)

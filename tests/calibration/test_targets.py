@@ -1,0 +1,144 @@
+"""Plans with several targets (``[[targets]]``), the response registry, and the paper-all example."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import runfns
+
+from materials import Library
+from workbench.calibration import responses
+from workbench.calibration.plan import PlanError, example_path, load_plan, parse_plan
+from workbench.calibration.runner import CalibrationRunner
+from workbench.calibration.simulate import ResponsesSimulator
+from workbench.calibration.targets import resolve_targets
+
+runfns.register_standins()
+
+
+def _plan(targets, **kw) -> dict:
+    return {"base_card": "sunflower-pot-50@3.0.0", "new_version": "3.1.0", "method": "surrogate",
+            "factors": [{"name": "X2", "path": runfns.FACTORS["X2"][0], "low": 0.73, "high": 0.85}],
+            "targets": targets, **kw}
+
+
+def test_single_target_becomes_a_one_entry_list():
+    card = Library().resolve("sunflower-pot-50@3.0.0")
+    data = _plan([])
+    del data["targets"]
+    plan = parse_plan({**data, "target": {"measurement_model": "sampled", "tolerance_pct": 2.0}})
+    (t,) = resolve_targets(plan, card)
+    reps = card.target.replicates
+    mean = sum(reps) / len(reps)
+    sd = math.sqrt(sum((x - mean) ** 2 for x in reps) / (len(reps) - 1))
+    assert (t.name, t.response, t.field, t.surface, t.measurement_model) == (
+        "drop_force", "drop_force", "target", "q235-steel", "sampled")
+    assert t.kind == "replicates" and t.mean == pytest.approx(11.78)
+    assert t.standard_error == pytest.approx(sd / math.sqrt(5))
+    assert t.standard_error == pytest.approx(0.27, abs=0.005)
+    assert t.tolerance_pct == 2.0
+
+
+def test_each_kind_of_data_gives_its_mean_and_standard_error():
+    card = Library().resolve("sunflower-pot-50@3.0.0")
+    plan = parse_plan(_plan([
+        {"name": "a", "response": "lin_force", "surface": "q235-steel", "measurement_model": "sampled",
+         "replicates": [10.0, 11.0, 12.0]},
+        {"name": "b", "response": "lin_restitution", "surface": "q235-steel",
+         "measurement_model": "mass_centre", "range": [0.2, 0.3]},
+        {"name": "c", "response": "lin_force", "surface": "q235-steel", "measurement_model": "tekscan",
+         "value": 9.0, "standard_uncertainty": 0.4},
+        {"name": "d", "response": "lin_restitution", "measurement": "restitution_substrate"},
+    ]))
+    a, b, c, d = resolve_targets(plan, card)
+    assert (a.mean, a.standard_error) == (pytest.approx(11.0), pytest.approx(1.0 / math.sqrt(3)))
+    assert (b.mean, b.standard_error) == (pytest.approx(0.25), pytest.approx(0.1 / math.sqrt(12)))
+    assert (c.mean, c.standard_error, c.kind) == (9.0, 0.4, "value")
+    m = card.measurement_named("restitution_substrate")
+    assert (d.mean, d.standard_error, d.range) == (m.mean, m.standard_error, m.range)
+    assert (d.surface, d.measurement_model) == ("sunflower-pot-50", "camera_marked_point")
+    assert d.field == "targets[3]"
+
+
+@pytest.mark.parametrize("target, field, words", [
+    ({"name": "a", "response": "lin_force", "replicates": [1.0], "range": [1.0, 2.0]}, "targets[0].range",
+     "one kind of data"),
+    ({"name": "a", "response": "lin_force", "range": [1.0, 2.0, 3.0]}, "targets[0].range", "[low, high]"),
+    ({"name": "a", "response": "lin_force", "replicates": [2.0], "standard_uncertainty": 0.1},
+     "targets[0].standard_uncertainty", "not given"),
+    ({"name": "a b", "response": "lin_force", "value": 1.0}, "targets[0].name", "not a target name"),
+    ({"name": "a", "response": "drop_force", "value": 1.0, "settings": {"x": 1}}, "targets[0].settings",
+     "[drop]"),
+    ({"name": "a", "response": "lin_force", "value": 1.0, "importance": 6}, "targets[0].importance", "5"),
+])
+def test_bad_targets_name_the_field(target, field, words):
+    with pytest.raises(PlanError) as err:
+        parse_plan(_plan([target]))
+    (got, msg), = err.value.problems
+    assert got == field and words in msg
+
+
+def test_repeated_target_names_and_both_tables_are_refused():
+    t = {"name": "a", "response": "lin_force", "value": 1.0}
+    with pytest.raises(PlanError, match=r"targets\[1\].name: 'a' is used by another target"):
+        parse_plan(_plan([t, t]))
+    with pytest.raises(PlanError, match="give either \\[target\\]"):
+        parse_plan(_plan([t], target={"value_N": 11.0}))
+
+
+@pytest.mark.parametrize("target, field, words", [
+    ({"name": "a", "response": "lin_restitution", "measurement": "drop_force_steel"},
+     "targets[0].measurement", "is a peak_impact_force"),
+    ({"name": "a", "response": "lin_restitution", "value": 0.3}, "targets[0].surface", "partner material"),
+    ({"name": "a", "response": "lin_restitution", "surface": "q235-steel", "value": 0.3},
+     "targets[0].measurement_model", "camera_marked_point"),
+    ({"name": "a", "response": "lin_restitution", "surface": "q235-steel", "measurement_model": "tekscan",
+      "value": 0.3}, "targets[0].measurement_model", "does not read a restitution"),
+    ({"name": "a", "response": "lin_restitution", "surface": "q235-steel",
+      "measurement_model": "mass_centre", "value": 1.3}, "targets[0].value", "not a possible restitution"),
+    ({"name": "a", "response": "lin_restitution", "measurement": "restitution_steel", "surface": "glass"},
+     "targets[0].surface", "leave surface out"),
+])
+def test_targets_against_the_card_name_the_field(target, field, words):
+    card = Library().resolve("sunflower-pot-50@3.0.0")
+    with pytest.raises(PlanError) as err:
+        resolve_targets(parse_plan(_plan([target])), card)
+    (got, msg), = err.value.problems
+    assert got == field and words in msg
+
+
+def test_registry_is_one_dict_and_refuses_missing_studies():
+    assert responses.RESPONSES["drop_force"] is responses.drop_force
+    for name, study in (("restitution", "rebound"), ("friction", "incline")):
+        with pytest.raises(ValueError, match=f"the {study} study is not available in this build"):
+            responses.response_function(name)
+    with pytest.raises(ValueError, match="'bounce' is not a response"):
+        responses.response_function("bounce")
+    with pytest.raises(ValueError, match="quantity"):
+        responses.register_response("x", runfns.lin_force, "speed")
+
+
+def test_paper_all_example_takes_every_measurement_of_the_card(tmp_path, monkeypatch):
+    plan = load_plan(example_path("paper-all"))
+    card = Library().resolve(plan.base_card)
+    assert plan.method == "bayes"
+    assert [f.name for f in plan.factors] == [f"X{i}" for i in range(1, 10)]
+    targets = resolve_targets(plan, card)
+    assert [t.name for t in targets] == [m.name for m in card.measurements]
+    for t, m in zip(targets, card.measurements, strict=True):
+        assert (t.mean, t.standard_error, t.surface) == (m.mean, m.standard_error, m.surface)
+        assert t.quantity == m.quantity
+    # without the rebound and incline studies the runner says which is missing
+    with pytest.raises(PlanError, match=r"targets\[2\].response: .*rebound study is not available"):
+        CalibrationRunner(plan, tmp_path / "a", library=Library(tmp_path / "lib"))
+    # with them (stand-ins here), it accepts the plan; the two drop forces share one simulation
+    monkeypatch.setitem(responses.RESPONSES, "restitution", runfns.lin_restitution)
+    monkeypatch.setitem(responses.RESPONSES, "friction", runfns.lin_restitution)
+    runner = CalibrationRunner(plan, tmp_path / "b", library=Library(tmp_path / "lib"))
+    assert isinstance(runner.fn, ResponsesSimulator)
+    groups = [names for names, *_ in runner.fn.evaluations]
+    assert groups == [["drop_force_steel", "drop_force_steel_stemless"], ["restitution_steel"],
+                      ["restitution_substrate"], ["friction_steel"], ["friction_substrate"]]
+    assert runner.fn.evaluations[0][1] is responses.drop_force and runner.fn.plate_json is not None
+    assert runner.target == pytest.approx(11.78) and runner.measurement_model == "sampled"
