@@ -3,14 +3,15 @@
     density, poisson_ratio, shear_modulus
     interactions.<partner>.restitution | static_friction | rolling_friction
     bond.normal_stiffness | shear_stiffness | normal_strength | shear_strength | radius
-    particle_model.particle_radius | contact_radius | contact_ratio
+    particle_model.particle_radius | contact_radius | contact_ratio | packing_radius (where the card has one)
     bond.stiffness (= normal and shear stiffness together), bond.strength (= both strengths)
 
 Values are in the SI unit of the field (bond.radius in metres). The two `bond.*` aliases read
 the common value (an error when the pair differs) and write both fields.
 `particle_model.contact_ratio` is the dimensionless contact radius / particle radius: writing it sets
 the contact radius. Writing `particle_model.particle_radius` keeps that ratio (the contact radius
-follows), so a calibration may vary the radius and the ratio in any order.
+follows), so a calibration may vary the radius and the ratio in any order. A card's packing radius (a
+gapped body packed below its contact radius) keeps its ratio to the contact radius whenever that changes.
 """
 
 from __future__ import annotations
@@ -41,6 +42,9 @@ def parameter_paths(data: dict[str, Any], aliases: bool = True) -> list[str]:
             paths += list(ALIASES)
     if data.get("particle_model") is not None:
         paths += [f"particle_model.{field}" for field in PARTICLE]
+        pm = data["particle_model"]
+        if (pm.get("packing_radius") if isinstance(pm, dict) else getattr(pm, "packing_radius", None)) is not None:
+            paths.append("particle_model.packing_radius")
         paths.append(CONTACT_RATIO)
     return paths
 
@@ -105,11 +109,23 @@ def set_value(data: dict[str, Any], path: str, value: float) -> list[tuple[str, 
         old_contact = float(pm["contact_radius"])
         pm["contact_radius"] = ratio * radius
         done.append(("particle_model.contact_radius", old_contact, ratio * radius, None))
-        return done
+        return done + _follow_contact(pm, old_contact)
     done = []
     for stored in expand(data, path):
         holder, key = _slot(data, stored)
         old = float(holder[key])
         holder[key] = float(value)
         done.append((stored, old, float(value), holder if key == "value" else None))
+        if stored == "particle_model.contact_radius":
+            done += _follow_contact(holder, old)
     return done
+
+
+def _follow_contact(pm: dict[str, Any], old_contact: float) -> list[tuple[str, float, float, None]]:
+    """Scale a packing radius with its contact radius (was ``old_contact``); the change, if any."""
+    packing = pm.get("packing_radius")
+    if packing is None or float(pm["contact_radius"]) == old_contact:
+        return []
+    new = float(packing) * float(pm["contact_radius"]) / old_contact
+    pm["packing_radius"] = new
+    return [("particle_model.packing_radius", float(packing), new, None)]

@@ -53,3 +53,15 @@ def test_bad_packing_radius_is_refused_naming_the_field(gapped_dict, fields, wor
     with pytest.raises((CardError, ValueError)) as err:
         _card(gapped_dict, **fields)
     assert "packing_radius" in str(err.value) and words in str(err.value)
+
+
+def test_changing_the_radii_scales_the_packing_radius_with_the_contact_radius():
+    card = Library().resolve(f"{POT}@3.0.0")
+    pm = card.particle_model
+    bigger = card.derive({"particle_model.particle_radius": 0.002}, version="3.0.1", note="coarser pot")
+    assert bigger.particle_model.contact_radius == pytest.approx(2 * pm.contact_radius)
+    assert bigger.particle_model.packing_radius == pytest.approx(2 * pm.packing_radius)
+    wider = card.derive({"particle_model.contact_radius": 0.00107}, version="3.0.1", note="wider bonds")
+    assert wider.particle_model.packing_radius == pytest.approx(pm.packing_radius * 0.00107 / pm.contact_radius)
+    recorded = {c.path for c in bigger.derivation.changes}
+    assert "particle_model.packing_radius" in recorded
