@@ -43,7 +43,8 @@ def parameter_paths(data: dict[str, Any], aliases: bool = True) -> list[str]:
     if data.get("particle_model") is not None:
         paths += [f"particle_model.{field}" for field in PARTICLE]
         pm = data["particle_model"]
-        if (pm.get("packing_radius") if isinstance(pm, dict) else getattr(pm, "packing_radius", None)) is not None:
+        packing = pm.get("packing_radius") if isinstance(pm, dict) else getattr(pm, "packing_radius", None)
+        if packing is not None:
             paths.append("particle_model.packing_radius")
         paths.append(CONTACT_RATIO)
     return paths

@@ -62,6 +62,7 @@ def test_changing_the_radii_scales_the_packing_radius_with_the_contact_radius():
     assert bigger.particle_model.contact_radius == pytest.approx(2 * pm.contact_radius)
     assert bigger.particle_model.packing_radius == pytest.approx(2 * pm.packing_radius)
     wider = card.derive({"particle_model.contact_radius": 0.00107}, version="3.0.1", note="wider bonds")
-    assert wider.particle_model.packing_radius == pytest.approx(pm.packing_radius * 0.00107 / pm.contact_radius)
+    scaled = pm.packing_radius * 0.00107 / pm.contact_radius
+    assert wider.particle_model.packing_radius == pytest.approx(scaled)
     recorded = {c.path for c in bigger.derivation.changes}
     assert "particle_model.packing_radius" in recorded

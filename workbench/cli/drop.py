@@ -44,10 +44,24 @@ _OPTION = {
 }
 
 
-def _option_message(message: str) -> str:
-    """'height_mm: ...' -> '--height-mm: ...' where the field has an option."""
+def _option_message(message: str, options: dict[str, str] = _OPTION) -> str:
+    """'height_mm: ...' -> '--height-mm: ...' where the field has an option (``options``: field -> option)."""
     field, sep, rest = message.partition(":")
-    return f"{_OPTION[field]}:{rest}" if sep and field in _OPTION else message
+    return f"{options[field]}:{rest}" if sep and field in options else message
+
+
+def config_or_fail(factory, given: dict, options: dict[str, str] = _OPTION):
+    """``factory(**given)`` (a pydantic config), or exit 2 naming the options of every invalid field."""
+    from pydantic import ValidationError
+
+    try:
+        return factory(**given)
+    except ValidationError as err:
+        lines = []
+        for e in err.errors():
+            field = str(e["loc"][0]) if e["loc"] else ""
+            lines.append(f"{options.get(field, field)}: {e['msg']} (got {e.get('input')!r})")
+        fail(EXIT_BAD_INPUT, "; ".join(lines))
 
 
 @click.command("drop")
@@ -124,23 +138,13 @@ def drop(out: Path | None, rrd: Path | None, library_dir: Path | None, as_json: 
     Tekscan 5250 read by multiplexing its rows (saturating, over frame phases) and the same mat read as
     frame averages; the headline compares with the card's target under the model its calibration
     matched. Open a recording with `rerun FILE.rrd`."""
-    from pydantic import ValidationError
-
     from materials import Library
     from workbench.devices import quiet_warp
     from workbench.drop import DropConfig, DropError, run_drop
 
     quiet_warp()  # stdout carries the summary (or the JSON) only
 
-    given = {k: v for k, v in options.items() if v is not None}
-    try:
-        cfg = DropConfig(**given)
-    except ValidationError as err:
-        lines = []
-        for e in err.errors():
-            field = str(e["loc"][0]) if e["loc"] else ""
-            lines.append(f"{_OPTION.get(field, field)}: {e['msg']} (got {e.get('input')!r})")
-        fail(EXIT_BAD_INPUT, "; ".join(lines))
+    cfg = config_or_fail(DropConfig, {k: v for k, v in options.items() if v is not None})
     try:
         library = Library(library_dir)
         result = run_drop(cfg, out=out, rrd=rrd, progress=None, library=library)

@@ -48,7 +48,8 @@ class DropConfig(BaseModel):
         default=None,
         gt=0.0,
         le=100.0,
-        description="gapped: the radius the spheres are packed at, mm (particle < packing <= contact radius); "
+        description="gapped: the radius the spheres are packed at, mm (particle < packing <= contact "
+        "radius); "
         "None: the card's (scaled with the contact radius), else the contact radius",
     )
     packing: Literal["simple_cubic", "fcc", "hcp", "random"] | None = Field(default=None)

@@ -56,14 +56,28 @@ class DropRecord(WallRecord):
     ``com_position`` and ``com_velocity`` (n_out,3) m, m/s, the pot's mass centre;
     ``momentum`` (n_out,3) kg m/s;
     ``bonds_intact`` (n_out,) count of intact bonds; ``particle_mass`` (n,) kg.
+    With ``tracked`` (k,) particle indices (a marked point, e.g. ``workbench rebound``'s camera dot) also
+    ``tracked_position`` and ``tracked_velocity`` (n_out,3) m, m/s, their mass-weighted mean, and
+    ``angular_velocity`` (n_out,3) rad/s, the pot's rigid-body angular velocity I^-1 L about the mass
+    centre (the spheres as point masses; their own spin inertia, 2/5 m R^2 each, is left out; zero for a
+    single sphere).
     """
 
-    def __init__(self, binner: SenselBinner, particle_mass: np.ndarray, wall_name: str = "plate") -> None:
+    def __init__(
+        self,
+        binner: SenselBinner,
+        particle_mass: np.ndarray,
+        wall_name: str = "plate",
+        tracked: np.ndarray | None = None,
+    ) -> None:
         keys = ("time", "normal_force", "peak_normal_force", "impulse", "sensel_impulse",
                 "impulse_off_sensor", "com_position", "com_velocity", "momentum", "bonds_intact")
+        if tracked is not None:
+            keys += ("tracked_position", "tracked_velocity", "angular_velocity")
         super().__init__(wall_name, particle_mass, keys)
         self.binner = binner
         self.normal = binner.normal
+        self.tracked = None if tracked is None else np.asarray(tracked, dtype=np.int64).reshape(-1)
 
     def on_output(self, frame) -> None:
         w = self.wall_index(frame)
@@ -79,6 +93,20 @@ class DropRecord(WallRecord):
         r["sensel_impulse"].append(sensels)
         r["impulse_off_sensor"].append(off)
         r["momentum"].append(self.record_pot(frame))
+        if self.tracked is not None:
+            self._record_tracked(frame)
+
+    def _record_tracked(self, frame) -> None:
+        r, m, k = self.rows, self.mass, self.tracked
+        pos = np.asarray(frame.particle_position, dtype=np.float64)
+        vel = np.asarray(frame.particle_velocity, dtype=np.float64)
+        r["tracked_position"].append(m[k] @ pos[k] / m[k].sum())
+        r["tracked_velocity"].append(m[k] @ vel[k] / m[k].sum())
+        d = pos - r["com_position"][-1]
+        u = vel - r["com_velocity"][-1]
+        momentum = (m[:, None] * np.cross(d, u)).sum(axis=0)
+        inertia = np.eye(3) * (m * (d * d).sum(axis=1)).sum() - (m[:, None] * d).T @ d
+        r["angular_velocity"].append(np.linalg.pinv(inertia) @ momentum)  # pinv: one sphere has none
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {k: np.asarray(v) for k, v in self.rows.items()}

@@ -18,7 +18,8 @@ ROWS = (
     ("impulse (N s)", "impulse_Ns", None, 1.0, "{:.4f}"),
     ("contact duration (ms)", "contact_duration_s", None, 1e3, "{:.2f}"),
     ("load duration, force >= 10 % of peak (ms)", "load_duration_s", None, 1e3, "{:.2f}"),
-    ("rebound height (mm)", "rebound_height_m", None, 1e3, "{:.2f}"),
+    ("rebound height, mass centre (mm)", "rebound_height_m", None, 1e3, "{:.2f}"),
+    ("restitution, mass centre (sqrt(h2 / h1))", "restitution_coefficient", None, 1.0, "{:.3f}"),
     ("largest sensel pressure (kPa)", "max_sensel_pressure_Pa", None, 1e-3, "{:.1f}"),
     ("bonds broken (%)", "bonds_broken_fraction", None, 100.0, "{:.2f}"),
     ("particles", "particle_count", None, 1.0, "{:.0f}"),
@@ -68,14 +69,17 @@ def _settings(summary: dict) -> str:
     )
 
 
-def summary_renderable(summary: dict):
-    """A rich renderable: the settings line and the table (replicate columns, mean and sd if any)."""
+def summary_renderable(summary: dict, rows=ROWS, title: str = "Drop test", lines=None):
+    """A rich renderable: the settings line and the table (replicate columns, mean and sd if any).
+
+    ``rows``: (label, key, sub-key, scale, format) as ``ROWS``; ``title``; ``lines``: the text after the
+    table (None: the drop's headline comparison)."""
     reps = summary.get("replicates")
-    table = Table(title="Drop test", show_lines=False)
+    table = Table(title=title, show_lines=False)
     table.add_column("quantity")
     if reps is None:
         table.add_column("value", justify="right")
-        for label, key, sub, scale, fmt in ROWS:
+        for label, key, sub, scale, fmt in rows:
             table.add_row(label, _fmt(_get(summary, key, sub), scale, fmt))
     else:
         stats = reps["statistics"]
@@ -83,7 +87,7 @@ def summary_renderable(summary: dict):
             table.add_column(f"{k + 1}", justify="right")
         table.add_column("mean", justify="right", style="bold")
         table.add_column("sd", justify="right")
-        for label, key, sub, scale, fmt in ROWS:
+        for label, key, sub, scale, fmt in rows:
             entry = stats.get(key, {})
             entry = entry.get(sub) if sub is not None else entry
             if not entry:
@@ -92,7 +96,18 @@ def summary_renderable(summary: dict):
             cells = [_fmt(v, scale, fmt) for v in entry["values"]]
             table.add_row(label, *cells, _fmt(entry["mean"], scale, fmt), _fmt(entry["sd"], scale, fmt))
     notes = "\n".join(f"note: {n}" for n in summary.get("notes", []))
-    parts = [_settings(summary), table, headline(summary)]
+    if lines is None:
+        lines = [headline(summary)]
+        row = summary.get("force_comparison")
+        if row:
+            low, high = row["measured"]["interval"] or (row["measured"]["mean"],) * 2
+            lines.append(
+                f"Measured drop force ({row['name']}, {row['measurement_model']}): mean "
+                f"{row['measured']['mean']:g} N, interval [{low:.2f}, {high:.2f}] N; simulated "
+                f"{row['simulated']:.2f} N is {'inside' if row['inside'] else 'outside'} "
+                f"({row['relative_error_pct']:+.1f} %)."
+            )
+    parts = [_settings(summary), table, *lines]
     if notes:
         parts.append(notes)
     return Group(*parts)

@@ -37,7 +37,7 @@ class ResolvedDrop:
     shape: tuple[float, float, float]  # m: top edge, bottom edge, height of the frustum
     particle_radius: float  # m
     contact_radius: float  # m
-    packing_radius: float  # m: the radius the spheres are packed at (particle radius touching, <= contact gapped)
+    packing_radius: float  # m: where the spheres are packed (particle radius touching, <= contact gapped)
     packing: str
     assembly: str  # "touching" | "gapped"
     density_scaling: str  # "match_bulk_mass" | "none"

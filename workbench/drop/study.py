@@ -29,12 +29,16 @@ from workbench.drop.scene import (
 )
 from workbench.drop.setup import DropError, ResolvedDrop, check_output_path, resolve
 from workbench.drop.summary import (
+    FREE_FLIGHT_LOAD,
+    STAT_KEYS,
     combine_replicates,
     contact_window,
+    final_load,
     finite_or_none,
     load_duration,
     rebound_height,
     relative_error,
+    upward_speed,
 )
 from workbench.executors import default_workers
 from workbench.progress import SimulationProgress
@@ -48,6 +52,9 @@ from workbench.sensors import (
     sampled_peak,
     sampled_phase_peaks,
 )
+
+#: the per-output rows of a tracked point (DropRecord(tracked=...)), written to /drop when present
+TRACKED_KEYS = ("tracked_position", "tracked_velocity", "angular_velocity")
 
 #: side of the plate drawn in recordings, m (the plane wall itself is unbounded)
 PLATE_DRAWN_SIZE = 0.30
@@ -87,8 +94,15 @@ def run_drop(
     rrd: str | os.PathLike | None = None,
     progress: ProgressArg = None,
     library: Library | None = None,
+    study=None,
 ) -> DropResult:
     """Run the drop of ``cfg`` (all replicates) and return the summary.
+
+    ``study``: None for the drop, or a readout that extends it (``workbench rebound``): an object with
+    ``name`` (str), ``stat_keys`` (summary keys that replicate statistics are taken of),
+    ``tracked(rd, particles) -> (k,) indices | None`` (particles the record tracks as a point) and
+    ``summarize(rd, particles, arrays, summary) -> dict`` (entries added to each replicate's summary);
+    it must be importable as ``module:name`` (``study_path``) so replicates can run in worker processes.
 
     ``device`` overrides ``cfg.device``; ``out`` (.h5) and ``rrd`` (.rrd) are written per replicate
     (``name-<k>.h5`` when there are several); ``progress``: None or True shows a rich display on runs
@@ -112,16 +126,22 @@ def run_drop(
     if workers <= 1:
         summaries = []
         for k, seed in enumerate(seeds):
+            name = study.name if study is not None else "drop"
             s, arrays, rdg = run_replicate(
-                rd, seed, outs[k], rrds[k], progress, label=f"drop {k + 1}/{n}" if n > 1 else "drop"
+                rd, seed, outs[k], rrds[k], progress, label=f"{name} {k + 1}/{n}" if n > 1 else name,
+                study=study,
             )
             summaries.append(s)
             if k == 0:
                 record, reading = arrays, rdg
     else:
-        summaries = _run_parallel(rd, seeds, outs, rrds, workers, progress is not False)
+        summaries = _run_parallel(rd, seeds, outs, rrds, workers, progress is not False, study)
+    keys = STAT_KEYS + tuple(study.stat_keys) if study is not None else STAT_KEYS
+    combined = combine_replicates(summaries, keys)
+    if len(summaries) > 1:  # the mean force against the measurement
+        combined["force_comparison"] = force_comparison(rd, combined)
     return DropResult(
-        summary=combine_replicates(summaries),
+        summary=combined,
         replicates=summaries,
         out=[p for p in outs if p is not None],
         rrd=[p for p in rrds if p is not None],
@@ -130,14 +150,46 @@ def run_drop(
     )
 
 
-def _run_parallel(rd: ResolvedDrop, seeds, outs, rrds, workers: int, show: bool) -> list[dict]:
+def force_comparison(rd: ResolvedDrop, summary: dict) -> dict | None:
+    """``workbench.measurements.compare`` of the peak force with the card's drop-force measurement on this
+    plate, read under the measurement's own model (the like-for-like reading; None without one)."""
+    from workbench.measurements import compare
+
+    m = rd.pot.measurement("peak_impact_force", rd.plate.name)
+    if m is None or summary["peak_force_N"].get(m.measurement_model) is None:
+        return None
+    model = m.measurement_model
+    return compare(rd.pot, "peak_impact_force", rd.plate.name, summary["peak_force_N"][model], model=model)
+
+
+def study_path(study) -> str | None:
+    """``module:name`` of a study readout object (None for the drop), for worker processes."""
+    return None if study is None else f"{type(study).__module__}:{study.name}"
+
+
+def _load_study(path: str | None):
+    if path is None:
+        return None
+    import importlib
+
+    module, _, name = path.partition(":")
+    return getattr(importlib.import_module(module), name.upper())
+
+
+def _run_parallel(rd: ResolvedDrop, seeds, outs, rrds, workers: int, show: bool, study=None) -> list[dict]:
     from workbench.executors import PointFailed, run_points
 
     # resolved cards travel inside the point, so the workers need no library and cannot differ
     cfg = rd.config.model_copy(update={"card": rd.pot, "plate_card": rd.plate})
     base = cfg.model_dump(mode="json")
     points = [
-        {"config": base, "seed": s, "out": str(o) if o else None, "rrd": str(r) if r else None}
+        {
+            "config": base,
+            "seed": s,
+            "out": str(o) if o else None,
+            "rrd": str(r) if r else None,
+            "study": study_path(study),
+        }
         for s, o, r in zip(seeds, outs, rrds, strict=True)
     ]
     with tempfile.TemporaryDirectory(prefix="drop-replicates-") as tmp:
@@ -163,10 +215,11 @@ def replicate_point(point: dict) -> dict:
     """
     quiet_warp()
     cfg = DropConfig.model_validate(point["config"])
+    study = _load_study(point.get("study"))
     rd = resolve(cfg)
     out = Path(point["out"]) if point.get("out") else None
     rrd = Path(point["rrd"]) if point.get("rrd") else None
-    summary, _, _ = run_replicate(rd, int(point["seed"]), out, rrd, progress=False)
+    summary, _, _ = run_replicate(rd, int(point["seed"]), out, rrd, progress=False, study=study)
     return summary
 
 
@@ -177,8 +230,11 @@ def run_replicate(
     rrd: Path | None = None,
     progress: ProgressArg = None,
     label: str = "drop",
+    study=None,
 ) -> tuple[dict, dict, TekscanReading]:
-    """One drop: pack, build, simulate, measure. Returns (summary, per-output record, sensor reading)."""
+    """One drop: pack, build, simulate, measure. Returns (summary, per-output record, sensor reading).
+
+    ``study``: a readout extending the drop (see ``run_drop``); its entries join the summary."""
     from workbench.engine import Simulation
 
     wall_start = time.perf_counter()
@@ -186,7 +242,10 @@ def run_replicate(
     model = finalize_model(rd, build_scene(rd, particles))
     sim = Simulation(model)
     spec = tekscan_spec(rd)
-    record = DropRecord(SenselBinner(spec, centre=(0.0, 0.0, 0.0), normal=PLATE_NORMAL), model.particle_mass)
+    tracked = study.tracked(rd, particles) if study is not None else None
+    record = DropRecord(
+        SenselBinner(spec, centre=(0.0, 0.0, 0.0), normal=PLATE_NORMAL), model.particle_mass, tracked=tracked
+    )
     observers: list = [record]
     writer = recorder = None
     reporter = _progress_callback(progress, label)
@@ -213,6 +272,9 @@ def run_replicate(
         summary = summarize(
             rd, particles, arrays, reading, averaged, model, sim, time.perf_counter() - wall_start
         )
+        if study is not None:
+            summary["study"] = study.name
+            summary.update(study.summarize(rd, particles, arrays, summary))
         if writer is not None:
             _write_study_groups(writer, rd, particles, arrays, reading, summary, averaged)
             writer.close()
@@ -251,6 +313,14 @@ def tekscan_spec(rd: ResolvedDrop) -> TekscanSpec:
     return TekscanSpec(frame_rate=rd.frame_rate, scan_time=rd.scan_time)
 
 
+def touch_height(rd: ResolvedDrop, arrays: dict) -> float:
+    """The mass centre's height at the first touch, m: the start height less the fall of the lowest point
+    to the plate (``start_gap`` for a ballistic start, the drop height from release); the pot falls rigidly
+    until it touches, so this is exact."""
+    fall = rd.start_gap if rd.config.free_fall == "ballistic" else rd.height
+    return float(arrays["com_position"][0, 2]) - fall
+
+
 def summarize(
     rd: ResolvedDrop,
     particles: PotParticles,
@@ -271,8 +341,13 @@ def summarize(
     sampled = phase_statistics(arrays["sampled_phase_peaks"])
     phases = reading.phase_statistics()
     averaged_phases = averaged.phase_statistics()
-    touching = arrays["peak_normal_force"] > 0.0
     window = contact_window(arrays["peak_normal_force"])
+    first = None if window is None else window[0]
+    touch_z = touch_height(rd, arrays)
+    load = final_load(arrays["normal_impulse"], particles.pot_mass, cfg.gravity_m_s2, rd.output_interval)
+    rebound, rebound_method = rebound_height(
+        arrays["com_position"][:, 2], arrays["com_velocity"][:, 2], first, touch_z, cfg.gravity_m_s2, load
+    )
     duration = None if window is None else (window[1] - window[0] + 1) * rd.output_interval
     bonds = len(particles.bond_pairs) if rd.pot.bond is not None else 0
     broken = (bonds - int(arrays["bonds_intact"][-1])) / bonds if bonds else 0.0
@@ -300,9 +375,11 @@ def summarize(
         "impulse_Ns": float(arrays["normal_impulse"][-1]),
         "contact_duration_s": duration,
         "load_duration_s": load_duration(arrays["normal_force"], rd.output_interval),
-        "rebound_height_m": rebound_height(
-            arrays["com_position"][:, 2], arrays["com_velocity"][:, 2], window, touching, cfg.gravity_m_s2
-        ),
+        "rebound_height_m": rebound,
+        "rebound_height_method": rebound_method,
+        "restitution_coefficient": math.sqrt(rebound / rd.height),
+        "peak_upward_speed_ratio": upward_speed(arrays["com_velocity"][:, 2], first)[0]
+        / particles.impact_speed,
         "max_sensel_pressure_Pa": reading.max_sensel_pressure,
         "sensor_saturated": reading.saturated,
         "impulse_off_sensor_Ns": float(arrays["impulse_off_sensor"][-1]),
@@ -344,6 +421,16 @@ def summarize(
             "the run ends less than one sensor frame after the first contact ends (or during it): some frame "
             "phases miss part of the contact, so the tekscan figures are low; lengthen after_impact_ms"
         )
+    if rebound_method == "ballistic" and load > FREE_FLIGHT_LOAD:
+        summary["notes"].append(
+            f"the plate still carried {100 * load:.0f} % of the pot's weight at the end: rebound_height_m is "
+            "the ballistic apex from the last output, a lower bound; lengthen after_impact_ms for the apex"
+        )
+    elif rebound_method == "v_up":
+        summary["notes"].append(
+            "the pot was still held up by the plate at the end: rebound_height_m is v_up^2 / (2 g), which "
+            "overestimates a soft pot's rise; lengthen after_impact_ms"
+        )
     if summary["unbonded_particle_count"]:
         summary["notes"].append(
             f"{summary['unbonded_particle_count']} of {summary['particle_count']} particles have no bond "
@@ -352,6 +439,7 @@ def summarize(
     summary["relative_error_pct"] = finite_or_none(
         relative_error(summary, rd.measurement_model, rd.target_force)
     )
+    summary["force_comparison"] = force_comparison(rd, summary)
     summary["relative_error_by_model_pct"] = {
         name: finite_or_none(relative_error(summary, name, rd.target_force))
         for name in summary["peak_force_N"]
@@ -421,10 +509,12 @@ def _write_study_groups(
             "com_velocity": arrays["com_velocity"],
             "momentum": arrays["momentum"],
             "particle_mass": arrays["particle_mass"],
+            **{k: arrays[k] for k in TRACKED_KEYS if k in arrays},
         },
         {
             "units": "normal_force N, peak_normal_force N, normal_impulse N s, com_position m, "
-            "com_velocity m/s, momentum kg m/s, particle_mass kg",
+            "com_velocity m/s, momentum kg m/s, particle_mass kg; tracked_position m, tracked_velocity m/s, "
+            "angular_velocity rad/s (a study's marked point, when present)",
         },
     )
     writer.add_group("summary", {}, {"json": json.dumps(summary, sort_keys=True)})

@@ -14,9 +14,24 @@ Definitions (all from the per-output record, so their time resolution is the out
   which the plate force is at least ``LOAD_FRACTION`` of its largest output value. Unlike the contact
   duration it is neither cut short by a bottom layer of spheres bouncing off nor stretched by a loose
   sphere resting on the plate after the pot has left.
-- ``rebound_height_m``: how high the pot's mass centre rises after the first contact, above where it was
-  when the contact began; ballistically extrapolated (exact under gravity alone) if the pot is still
-  rising when the run ends; 0 if it never leaves the plate.
+- ``restitution_coefficient``: the mass centre's restitution sqrt(rebound_height_m / h) (eq. 5 at the mass
+  centre; the ``mass_centre`` readout of ``workbench rebound``): its separation speed, which the free
+  flight implies at the touch height, over the impact speed sqrt(2 g h).
+- ``peak_upward_speed_ratio``: the mass centre's largest upward speed after the touch over the impact
+  speed. Not the restitution: with EDEM's damping the contact force turns attractive before the
+  separation, so the speed peaks inside the contact and falls before the body leaves (a lone sphere with
+  e = 0.225 on steel peaks at 0.345 and leaves at 0.220).
+- ``rebound_height_m``: how high the pot's mass centre rises after the first touch, above its height at
+  the touch; ``rebound_height_method`` says how it was found. ``apex``: the observed apex, when the run
+  reaches it (the mass centre moves up, then down again). ``ballistic``: the pot is still rising at the
+  end and the plate no longer holds it up (it carried less than the pot's weight over the last output
+  interval): the ballistic apex from the last output, z + v_z^2 / (2 g), exact in free flight (plate
+  load at most ``FREE_FLIGHT_LOAD`` of the weight) and otherwise a lower bound, noted in the summary.
+  ``v_up``: otherwise v_up^2 / (2 g) from the largest upward mass-centre speed v_up (eq. 5 of the paper,
+  h2 = e^2 h1). v_up^2 / (2 g) is not the default because a soft pot keeps rising after v_up while its
+  contact unloads: 26.3 mm against the simulated apex 23.9 mm for the coarse 2.0.0 pot. Only the
+  mass centre is read, so neither the bottom layer bouncing off nor a loose sphere touching the plate
+  again changes it; 0 if the pot never moves up.
 - ``bonds_broken_fraction``: bonds broken at the end / bonds formed; ``unbonded_particle_count``: particles
   that formed no bond.
 - ``measurement_model``: the model the card's calibration matched (its evidence), else the one its target
@@ -41,6 +56,8 @@ STAT_KEYS = (
     "contact_duration_s",
     "load_duration_s",
     "rebound_height_m",
+    "restitution_coefficient",
+    "peak_upward_speed_ratio",
     "max_sensel_pressure_Pa",
     "bonds_broken_fraction",
     "relative_error_pct",
@@ -78,28 +95,56 @@ def contact_window(peak_normal_force: np.ndarray) -> tuple[int, int] | None:
     return first, last
 
 
+def upward_speed(com_vz: np.ndarray, first_contact: int | None) -> tuple[float, int | None]:
+    """Largest upward mass-centre speed at or after output ``first_contact``, m/s, and its output index
+    (0.0, None when the mass centre never moves up or there is no contact). ``com_vz`` (n_out,) m/s."""
+    if first_contact is None:
+        return 0.0, None
+    vz = np.asarray(com_vz, dtype=np.float64)[first_contact:]
+    k = int(np.argmax(vz))
+    if not vz[k] > 0.0:
+        return 0.0, None
+    return float(vz[k]), first_contact + k
+
+
+#: the pot counts as in free flight when the plate carried at most this fraction of its weight over the
+#: last output interval (a loose sphere resting on the plate carries ~1/n of it)
+FREE_FLIGHT_LOAD = 0.02
+
+
 def rebound_height(
     com_z: np.ndarray,
     com_vz: np.ndarray,
-    window: tuple[int, int] | None,
-    touching: np.ndarray,
+    first_contact: int | None,
+    touch_z: float,
     gravity: float,
-) -> float:
-    """Rise of the mass centre after the first contact (see the module docstring), m."""
-    if window is None:
-        return 0.0
-    first, last = window
-    if last >= com_z.size - 1:
-        return 0.0
-    start = com_z[max(first - 1, 0)]
-    after = np.arange(last + 1, com_z.size)
-    later_contact = after[touching[after]]
-    stop = int(later_contact[0]) if later_contact.size else com_z.size
-    z = com_z[last + 1 : stop]
-    apex = float(z.max())
-    if stop == com_z.size and com_vz[-1] > 0:  # still rising when the run ends: free flight to the apex
-        apex = max(apex, float(com_z[-1] + com_vz[-1] ** 2 / (2.0 * gravity)))
-    return max(apex - float(start), 0.0)
+    final_load: float | None = None,
+) -> tuple[float, str]:
+    """Rise of the mass centre after the first touch above its height ``touch_z`` m at the touch, m, and
+    the method (``apex`` | ``ballistic`` | ``v_up`` | ``none``; see the module docstring).
+
+    ``com_z``, ``com_vz`` (n_out,) m, m/s; ``first_contact``: the first output index with contact (None:
+    none); ``final_load``: the plate's impulse over the last output interval / (pot weight x interval)
+    (``final_load``; None: unknown, no ballistic extrapolation)."""
+    v_up, k = upward_speed(com_vz, first_contact)
+    if k is None:
+        return 0.0, "none"
+    vz = np.asarray(com_vz, dtype=np.float64)
+    down = np.flatnonzero(vz[k:] <= 0.0)
+    if down.size:  # the apex lies within the run: read it
+        return max(float(np.max(com_z[k : k + int(down[0]) + 1])) - touch_z, 0.0), "apex"
+    if final_load is not None and final_load < 1.0:  # decelerating: ballistic from the last output
+        return max(float(com_z[-1]) + float(vz[-1]) ** 2 / (2.0 * gravity) - touch_z, 0.0), "ballistic"
+    return v_up**2 / (2.0 * gravity), "v_up"
+
+
+def final_load(normal_impulse: np.ndarray, pot_mass: float, gravity: float, output_interval: float) -> float:
+    """The plate's compressive impulse over the last output interval over the pot's weight x the interval
+    (1: the plate carries the pot at rest; 0: free flight). ``normal_impulse`` (n_out,) N s, cumulative."""
+    j = np.asarray(normal_impulse, dtype=np.float64)
+    if j.size < 2:
+        return 1.0
+    return float((j[-1] - j[-2]) / (pot_mass * gravity * output_interval))
 
 
 def relative_error(summary: dict, model: str | None, target: float | None) -> float | None:
@@ -115,10 +160,10 @@ def _mean_sd(values: list[float]) -> dict:
     return {"mean": float(a.mean()), "sd": sd, "values": [float(x) for x in a]}
 
 
-def replicate_statistics(summaries: list[dict]) -> dict:
-    """Mean, sample standard deviation and each value of the numeric entries over replicates."""
+def replicate_statistics(summaries: list[dict], keys: tuple[str, ...] = STAT_KEYS) -> dict:
+    """Mean, sample standard deviation and each value of the numeric entries ``keys`` over replicates."""
     stats: dict = {}
-    for key in STAT_KEYS:
+    for key in keys:
         first = summaries[0].get(key)
         if isinstance(first, dict):
             stats[key] = {
@@ -131,12 +176,12 @@ def replicate_statistics(summaries: list[dict]) -> dict:
     return stats
 
 
-def combine_replicates(summaries: list[dict]) -> dict:
+def combine_replicates(summaries: list[dict], keys: tuple[str, ...] = STAT_KEYS) -> dict:
     """One summary for several replicates: the first's settings, numeric entries by their means, and
     ``replicates``: the count, the seeds and ``statistics`` (mean, sd, values per entry)."""
     if len(summaries) == 1:
         return summaries[0]
-    stats = replicate_statistics(summaries)
+    stats = replicate_statistics(summaries, keys)
     combined = dict(summaries[0])
     for key, value in stats.items():
         if isinstance(summaries[0][key], dict):
