@@ -35,9 +35,10 @@ import os
 import numpy as np
 
 from materials import Library
-from workbench.bulk_tests.surface import comparison, measured, resolve_pot, surface_card
+from workbench.bulk_tests.surface import DEFAULT_SURFACE, comparison, measured, resolve_pot, surface_card
 from workbench.drop.config import DropConfig
 from workbench.drop.setup import ResolvedDrop
+from workbench.drop.substrate import RING_KNIFE_DIAMETER, RING_KNIFE_HEIGHT
 from workbench.drop.summary import contact_window, final_load, rebound_height, upward_speed
 
 #: particles that make the marked dot
@@ -239,8 +240,69 @@ def headline_model(rd: ResolvedDrop) -> str:
     return DEFAULT_MODEL
 
 
-#: the study extension; ``workbench.drop.study`` finds it again in worker processes by module and name
+def surface_push(arrays: dict, pot_mass: float, gravity: float, output_interval: float) -> dict:
+    """The surface's push on the pot read from the pot's own momentum, in the shape of the plate rows the
+    readouts take: ``normal_impulse`` (n_out,) N s, cumulative, = P_z(t) - P_z(0) + M g t, and
+    ``peak_normal_force`` (n_out,) N, its mean over each output interval (0 where the pot flies: in free
+    flight the momentum changes by -M g dt exactly, to round-off, which is cut at 1e-6 M g)."""
+    p = np.asarray(arrays["momentum"], dtype=np.float64)[:, 2]
+    t = np.asarray(arrays["time"], dtype=np.float64)
+    impulse = p - p[0] + pot_mass * gravity * (t - t[0])
+    force = np.zeros_like(impulse)
+    force[1:] = np.diff(impulse) / output_interval
+    force[np.abs(force) < 1e-6 * pot_mass * gravity] = 0.0
+    return {"normal_impulse": impulse, "peak_normal_force": np.maximum(force, 0.0)}
+
+
+class ReboundBlockReadout(ReboundReadout):
+    """The rebound onto a block of pot substrate: the pot card's own bonded material in a ring knife on the
+    steel plate (``workbench.drop.substrate``). The plate then carries the block, so the readouts take the
+    block's push on the pot from the pot's momentum (``surface_push``) instead of the plate's force."""
+
+    name = "rebound_block"
+
+    def scene(self, rd: ResolvedDrop, particles, seed: int):
+        """The pot above the block, the block on the steel plate (the pot's spheres first)."""
+        from dataclasses import replace
+
+        from workbench.drop.scene import PLATE_NAME, PLATE_NORMAL, pot_scene
+        from workbench.drop.substrate import add_substrate_block, substrate_block
+
+        block = substrate_block(rd, seed + BLOCK_SEED_OFFSET)
+        particles.position[:, 2] += block.top
+        on_steel = replace(rd, plate=Library().resolve(DEFAULT_SURFACE))  # the knife stands on the plate
+        p = particles
+        b, plate_id = pot_scene(
+            on_steel, p.position, p.velocity, p.radius, p.bond_pairs, p.particle_density, PLATE_NAME
+        )
+        add_substrate_block(b, on_steel, block, pot_id=b._material_id("pot"), plate_id=plate_id)
+        b.add_plane_wall(PLATE_NAME, plate_id, point=(0.0, 0.0, 0.0), normal=tuple(PLATE_NORMAL))
+        self._block = block
+        return b
+
+    def summarize(self, rd: ResolvedDrop, particles, arrays: dict, summary: dict) -> dict:
+        push = surface_push(arrays, particles.pot_mass, rd.config.gravity_m_s2, rd.output_interval)
+        out = super().summarize(rd, particles, {**arrays, **push}, summary)
+        block = getattr(self, "_block", None)
+        out["substrate_block"] = None if block is None else {
+            "model": "bonded particles of the pot card in a ring knife on the steel plate",
+            "diameter_m": RING_KNIFE_DIAMETER,
+            "height_m": RING_KNIFE_HEIGHT,
+            "particle_count": int(len(block.radius)),
+            "held_count": int(block.held.sum()),
+            "mass_kg": block.mass,
+        }
+        return out
+
+
+#: the study extensions; ``workbench.drop.study`` finds them again in worker processes by module and name
 REBOUND = ReboundReadout()
+REBOUND_BLOCK = ReboundBlockReadout()
+#: the block's packing seed is the pot's plus this, so block and pot are different packings
+BLOCK_SEED_OFFSET = 1000
+#: how a substrate surface is modelled: "block" (bonded particles, the default) or "plane" (a rigid plane
+#: wall with the pot card's contact law; see workbench.bulk_tests.surface)
+SUBSTRATES = ("block", "plane")
 
 
 def rebound_config(**options) -> DropConfig:
@@ -257,18 +319,23 @@ def run_rebound(
     rrd: str | os.PathLike | None = None,
     progress=None,
     library: Library | None = None,
+    substrate: str = "block",
 ):
     """Run the rebound test of ``cfg`` (``plate_card``: the surface; None: q235-steel; the pot's own name:
-    a block of pot substrate) and return ``workbench.drop.DropResult`` whose summary has the readouts.
-
-    Every input is checked before a simulation starts (DropError)."""
+    a block of pot substrate, ``substrate`` "block" (bonded particles in a ring knife) or "plane" (a rigid
+    plane with the pot's contact law)) and return ``workbench.drop.DropResult`` whose summary has the
+    readouts. Every input is checked before a simulation starts (DropError)."""
+    from workbench.drop.setup import DropError
     from workbench.drop.study import run_drop
 
+    if substrate not in SUBSTRATES:
+        raise DropError(f"substrate: {substrate!r}; allowed: {', '.join(SUBSTRATES)}")
     library = library or Library()
     pot = resolve_pot(cfg.card, library)
     surface = surface_card(pot, cfg.plate_card, library)
     cfg = cfg.model_copy(update={"card": pot, "plate_card": surface})
-    result = run_drop(cfg, device=device, out=out, rrd=rrd, progress=progress, library=library, study=REBOUND)
+    study = REBOUND_BLOCK if surface.name == pot.name and substrate == "block" else REBOUND
+    result = run_drop(cfg, device=device, out=out, rrd=rrd, progress=progress, library=library, study=study)
     s = result.summary
     model = s["restitution_measurement_model"]
     s["restitution_comparison"] = comparison(pot, "restitution", surface, s["restitution_coefficient"], model)

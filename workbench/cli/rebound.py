@@ -62,6 +62,14 @@ def comparison_line(quantity: str, value: float | None, model: str, comparison: 
     default=None,
     help="Surface card: q235-steel (default), or the pot card's own name for a block of pot substrate.",
 )
+@click.option(
+    "--substrate",
+    type=click.Choice(["block", "plane"]),
+    default="block",
+    show_default=True,
+    help="With --surface the pot's card: a block of the pot's bonded material in a ring knife on the plate "
+    "(block), or a rigid plane with the pot-pot contact law (plane).",
+)
 @click.option("--height-mm", type=float, default=None, help="Fall of the pot's lowest point (default 350).")
 @click.option("--particle-radius-mm", type=float, default=None, help="Sphere radius (default: the card's).")
 @click.option("--contact-radius-mm", type=float, default=None, help="Bond-forming radius (default: ratio).")
@@ -88,7 +96,9 @@ def comparison_line(quantity: str, value: float | None, model: str, comparison: 
     "--library", "library_dir", type=click.Path(path_type=Path), default=None, help="User card folder."
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
-def rebound(out: Path | None, rrd: Path | None, library_dir: Path | None, as_json: bool, **options) -> None:
+def rebound(
+    out: Path | None, rrd: Path | None, library_dir: Path | None, as_json: bool, substrate: str, **options
+) -> None:
     """Drop the pot onto a surface and read its coefficient of restitution two ways: the mass centre's
     largest upward speed over the impact speed, and sqrt(h2/h1) of a marked point at the middle of the
     pot's front face (the paper's camera). The headline is the reading the card's measurement names."""
@@ -100,7 +110,9 @@ def rebound(out: Path | None, rrd: Path | None, library_dir: Path | None, as_jso
     quiet_warp()
     cfg = config_or_fail(rebound_config, {k: v for k, v in options.items() if v is not None}, OPTIONS)
     try:
-        result = run_rebound(cfg, out=out, rrd=rrd, progress=None, library=Library(library_dir))
+        result = run_rebound(
+            cfg, out=out, rrd=rrd, progress=None, library=Library(library_dir), substrate=substrate
+        )
     except DropError as err:
         fail(EXIT_BAD_INPUT, _option_message(str(err), OPTIONS))
     except KeyboardInterrupt:

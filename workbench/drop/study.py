@@ -99,7 +99,8 @@ def run_drop(
     """Run the drop of ``cfg`` (all replicates) and return the summary.
 
     ``study``: None for the drop, or a readout that extends it (``workbench rebound``): an object with
-    ``name`` (str), ``stat_keys`` (summary keys that replicate statistics are taken of),
+    ``name`` (str), ``stat_keys`` (summary keys that replicate statistics are taken of), optionally
+    ``scene(rd, particles, seed) -> SceneBuilder`` (a scene with more bodies; the pot's spheres first),
     ``tracked(rd, particles) -> (k,) indices | None`` (particles the record tracks as a point) and
     ``summarize(rd, particles, arrays, summary) -> dict`` (entries added to each replicate's summary);
     it must be importable as ``module:name`` (``study_path``) so replicates can run in worker processes.
@@ -239,12 +240,15 @@ def run_replicate(
 
     wall_start = time.perf_counter()
     particles = pot_particles(rd, seed)
-    model = finalize_model(rd, build_scene(rd, particles))
+    scene = getattr(study, "scene", None)  # a study may add bodies (the pot's spheres stay the first ids)
+    model = finalize_model(rd, scene(rd, particles, seed) if scene else build_scene(rd, particles))
     sim = Simulation(model)
     spec = tekscan_spec(rd)
     tracked = study.tracked(rd, particles) if study is not None else None
+    pot_mass = np.zeros(len(model.particle_mass))  # the record follows the pot alone
+    pot_mass[: len(particles.radius)] = model.particle_mass[: len(particles.radius)]
     record = DropRecord(
-        SenselBinner(spec, centre=(0.0, 0.0, 0.0), normal=PLATE_NORMAL), model.particle_mass, tracked=tracked
+        SenselBinner(spec, centre=(0.0, 0.0, 0.0), normal=PLATE_NORMAL), pot_mass, tracked=tracked
     )
     observers: list = [record]
     writer = recorder = None

@@ -74,7 +74,8 @@ def substrate_block(
         np.hypot(position[:, 0], position[:, 1]) + 2.0 * reach > 0.5 * diameter
     )
     volume = 4.0 / 3.0 * math.pi * radius**3
-    density = rd.pot.density.value * float(abs(solid.volume)) / float(volume.sum())
+    knife = math.pi * (0.5 * diameter) ** 2 * height  # the knife's volume (the mesh is a 64-gon prism)
+    density = rd.pot.density.value * knife / float(volume.sum())
     return SubstrateBlock(
         position=position,
         radius=radius,
