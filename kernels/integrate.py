@@ -1,8 +1,9 @@
 """Time integration (semi-implicit Euler, as EDEM) and the stability diagnostics.
 
 ``integrate``: dynamic spheres get v += F/m dt, w += T/I dt, then the EDEM standard rolling torque
-(magnitude ``roll[i]`` = sum of mu_r F_n R_i over contacts, N m) removes spin along the old spin
-direction, at most down to zero (it never reverses the spin in a step); x += v dt. Kinematic spheres
+(magnitude ``roll[i]`` = sum of mu_r F_n R_i over contacts, N m) removes spin along that new spin,
+at most down to zero (it never reverses the spin in a step, and holds a sphere whose torques stay below
+it at rest, independently of dt); x += v dt. Kinematic spheres
 keep their velocity and angular velocity and move with it. Afterwards the force is reset to the
 constant external force (gravity included, N), torque and ``roll`` to zero.
 
@@ -54,11 +55,12 @@ def advance(
     v_new = v + f * (inv_mass * dt)
     w = w_old + t * (dt / inertia)
     if r > f64(0.0):
-        spin = wp.length(w_old)
+        # against the spin the step would give, at most down to zero: a sphere whose contact torques
+        # stay below the rolling resistance does not turn at all (applied against the old spin instead,
+        # a resting sphere would alternate between 0 and T dt / I, creeping at a rate proportional to dt)
+        spin = wp.length(w)
         if spin > f64(0.0):
-            axis = w_old / spin
-            along = wp.max(wp.dot(w, axis), f64(0.0))
-            w = w - axis * wp.min(r * dt / inertia, along)
+            w = w * (wp.max(spin - r * dt / inertia, f64(0.0)) / spin)
     return v_new, w
 
 
