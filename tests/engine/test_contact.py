@@ -209,9 +209,8 @@ def test_rolling_friction_constant_deceleration(device, rolling, trace):
 @pytest.mark.parametrize("rolling", ["edem"])
 def test_rolling_resistance_holds_a_sphere_on_a_slope_below_its_angle_at_any_time_step(device, rolling):
     """tan(theta) = mu_r / 2 < mu_r: the contact torque m g sin(theta) R stays below the rolling resistance
-    mu_r m g cos(theta) R, so the sphere must stay at rest. Applied against the old spin instead of the
-    step's spin, the resistance let a resting sphere alternate between 0 and T dt / I each step and creep
-    down the slope at a speed proportional to dt; the reading must not depend on the step."""
+    mu_r m g cos(theta) R, so the sphere must stay at rest, at either time step (the drop-level check of
+    the time step is tests/drop/test_rolling_time_step.py)."""
     mu_r = 0.1
     theta = math.atan(0.5 * mu_r)
     g = (9.81 * math.sin(theta), 0.0, -9.81 * math.cos(theta))
@@ -225,6 +224,6 @@ def test_rolling_resistance_holds_a_sphere_on_a_slope_below_its_angle_at_any_tim
         sim.run(0.02, 0.02, keep_frames=False)
         travel.append(sim.frame().particle_position[0, 0] - x0)
     # the tangential spring's elastic give, F_t / k_t with k_t = 8 G* sqrt(R* d) (~0.1 um here), is all
-    # the sphere may move; the old scheme crept 20 um at dt = 1 us over these 20 ms
+    # the sphere may move
     assert max(abs(x) for x in travel) < 0.5e-6
     assert travel[0] == pytest.approx(travel[1], abs=0.05e-6)
