@@ -31,7 +31,7 @@ def _bounds(card: str | None, seed: int) -> dict:
 
     rd = resolve(DropConfig(**({"card": card} if card else {})))
     model = build_scene(rd, pot_particles(rd, seed)).finalize(device="cpu")
-    return {"rayleigh": model.rayleigh_time_step, **model.time_step_bounds, "card": rd.pot.ref}
+    return {**model.time_step_bounds, "rayleigh_time_step": model.rayleigh_time_step, "card": rd.pot.ref}
 
 
 def _run(args: tuple) -> dict:
@@ -82,8 +82,8 @@ def markdown(rows: list[dict], bounds: dict) -> str:
         return "-" if x is None else format(x, fmt)
 
     lines = [
-        f"Pot {bounds['card']}: Rayleigh step {bounds['rayleigh'] * 1e6:.2f} us; engine bounds "
-        + ", ".join(f"{k} {v * 1e6:.2f} us" for k, v in bounds.items() if k in ("hertz", "bond")),
+        f"Pot {bounds['card']}: Rayleigh step {bounds['rayleigh_time_step'] * 1e6:.2f} us; engine bounds "
+        + ", ".join(f"{k} {bounds[k] * 1e6:.2f} us" for k in ("rayleigh", "hertz", "bond")),
         "",
         "| f | dt us | sampled N | dev % | instantaneous N | dev % | tekscan N | dev % | frame avg N | dev % "
         "| e | dev % | bonds broken | wall s |",
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     if any(not 0.0 < x <= 1.0 for x in a.fractions):
         ap.error("--fractions: each must be in (0, 1]")
     bounds = _bounds(a.card, a.seed)
-    jobs = [(a.card, a.seed, x, bounds["rayleigh"]) for x in sorted(a.fractions)]
+    jobs = [(a.card, a.seed, x, bounds["rayleigh_time_step"]) for x in sorted(a.fractions)]
     with ProcessPoolExecutor(max_workers=a.workers) as pool:
         rows = analyse(list(pool.map(_run, jobs)))
     text = markdown(rows, bounds)

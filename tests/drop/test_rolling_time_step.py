@@ -11,8 +11,9 @@ import pytest
 
 from workbench.drop import DropConfig, run_drop
 
-COARSE = dict(
-    card="sunflower-pot-50@3.0.0", particle_radius_mm=2.5, after_impact_ms=12.0, output_interval_ms=0.1
+COARSE = dict(  # a gapped random pot packed below its contact radius, its near neighbours bonded
+    card="sunflower-pot-50@3.0.0", packing="random", particle_radius_mm=2.5, contact_radius_mm=2.6625,
+    packing_radius_mm=2.65, after_impact_ms=12.0, output_interval_ms=0.1,
 )
 
 

@@ -49,13 +49,10 @@ def test_2_0_0_holds_every_value_of_1_0_0_but_the_particle_model(pot_dict, pot2_
     )
 
 
-def test_3_0_0_is_the_latest_pot_a_gapped_random_packing_whose_near_neighbours_bond(pots):
+def test_3_0_0_is_the_latest_pot_with_2_0_0s_particle_model(pots):
     _, v2, lib = pots
     latest = lib.resolve(POT)
-    pm = latest.particle_model
-    assert latest.ref == f"{POT}@3.0.0" and pm.assembly == "gapped" and pm.packing == "random"
-    assert pm.particle_radius == v2.particle_model.particle_radius
-    assert pm.particle_radius < pm.packing_radius < pm.contact_radius
+    assert latest.ref == f"{POT}@3.0.0" and latest.particle_model == v2.particle_model
     assert lib.versions(POT) == ["1.0.0", "2.0.0", "3.0.0"]
 
 

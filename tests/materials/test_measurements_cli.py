@@ -77,9 +77,7 @@ def test_validate_export_and_diff_with_measurements(run, tmp_path):
 
     changes = json.loads(run("diff", f"{POT}@2.0.0", f"{POT}@3.0.0", "--json").output)["changes"]
     by_path = {c["path"]: (c["a"], c["b"]) for c in changes}
-    assert {p for p in by_path if not p.startswith("particle_model.")} == {
-        "version", "description", "provenance.notes", "measurements"}
-    assert by_path["particle_model.packing"] == ("simple_cubic", "random")
+    assert set(by_path) == {"version", "description", "provenance.notes", "measurements"}
     assert by_path["measurements"][0] == "<absent>" and len(by_path["measurements"][1]) == 6
     data["measurements"][3]["surface"] = POT
     edited = tmp_path / "edited.json"

@@ -55,8 +55,8 @@ def test_bad_packing_radius_is_refused_naming_the_field(gapped_dict, fields, wor
     assert "packing_radius" in str(err.value) and words in str(err.value)
 
 
-def test_changing_the_radii_scales_the_packing_radius_with_the_contact_radius():
-    card = Library().resolve(f"{POT}@3.0.0")
+def test_changing_the_radii_scales_the_packing_radius_with_the_contact_radius(gapped_dict):
+    card = _card(gapped_dict, packing="random", contact_radius=0.001065, packing_radius=0.00106)
     pm = card.particle_model
     bigger = card.derive({"particle_model.particle_radius": 0.002}, version="3.0.1", note="coarser pot")
     assert bigger.particle_model.contact_radius == pytest.approx(2 * pm.contact_radius)

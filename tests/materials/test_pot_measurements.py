@@ -21,17 +21,13 @@ def test_latest_is_3(lib, pots):
     assert lib.resolve(POT) == pots[1]
 
 
-def test_only_the_particle_model_measurements_and_notes_are_new(pots):
+def test_only_the_measurements_and_notes_are_new(pots):
     two, three = pots
     changed = {
-        path.split(".")[0] if path.split(".")[0] in ("measurements", "particle_model") else path
-        for path, _, _ in diff(two, three)
+        path.split(".")[0] if path.startswith("measurements") else path for path, _, _ in diff(two, three)
     }
-    assert changed == {"version", "description", "provenance.notes", "measurements", "particle_model"}
-    assert three.target == two.target and three.bond == two.bond and three.interactions == two.interactions
-    pm = three.particle_model
-    assert (pm.packing, pm.assembly, pm.particle_radius) == ("random", "gapped", 0.001)
-    assert pm.particle_radius < pm.packing_radius < pm.contact_radius
+    assert changed == {"version", "description", "provenance.notes", "measurements"}
+    assert three.particle_model == two.particle_model and three.target == two.target
     assert three.provenance.notes.startswith("3.0.0 ") and "measurements" in three.provenance.notes
 
 
