@@ -30,7 +30,7 @@ def test_plan_and_example_are_exclusive(tmp_path):
 
 def test_unknown_example_lists_the_shipped_ones():
     result = _invoke(["--example", "nope"])
-    assert result.exit_code == 1 and "'paper'" in result.output
+    assert result.exit_code == 2 and "'paper'" in result.output
 
 
 def test_unknown_parameter_path_fails_before_running(tmp_path):
@@ -38,7 +38,7 @@ def test_unknown_parameter_path_fails_before_running(tmp_path):
     plan.write_text(PLAN.replace("static_friction", "static_fiction"))
     out = tmp_path / "out"
     result = _invoke([str(plan), "--out", str(out), "--library", str(tmp_path / "lib")])
-    assert result.exit_code == 1
+    assert result.exit_code == 2
     assert "factors[0].path" in result.output and "static_fiction" in result.output
     assert not out.exists()  # nothing was started
 
@@ -48,7 +48,7 @@ def test_bad_drop_setting_fails_before_running(tmp_path):
     text = PLAN.replace("[drop]\n", "[drop]\nafter_impact_ms = -1.0\n")
     plan.write_text(text)
     result = _invoke([str(plan), "--out", str(tmp_path / "out"), "--library", str(tmp_path / "lib")])
-    assert result.exit_code == 1 and "drop.after_impact_ms" in result.output
+    assert result.exit_code == 2 and "drop.after_impact_ms" in result.output
 
 
 def test_workers_and_scheduler_are_exclusive(tmp_path):

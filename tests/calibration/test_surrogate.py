@@ -288,10 +288,10 @@ def test_method_option_overrides_the_plan_and_stage_must_be_on_the_route(tmp_pat
     plan.write_text(TINY_PLAN)
     # the plan says doe, whose Box-Behnken cannot take 2 factors; --method surrogate replaces it
     result = CliRunner().invoke(main, ["calibrate", str(plan), "--out", str(tmp_path / "a")])
-    assert result.exit_code == 1 and "stages.rsm.design" in result.output
+    assert result.exit_code == 2 and "stages.rsm.design" in result.output
     result = CliRunner().invoke(main, ["calibrate", str(plan), "--method", "surrogate", "--stage", "rsm",
                                        "--out", str(tmp_path / "b"), "--library", str(tmp_path / "lib")])
-    assert result.exit_code == 1
+    assert result.exit_code == 2
     assert "'rsm' is not on the surrogate route; choose from bracket, surrogate" in result.output
 
 

@@ -18,6 +18,8 @@ COARSE = dict(  # a gapped random pot packed below its contact radius, its near 
 
 
 def test_random_pot_force_is_the_same_at_a_tenth_of_the_step():
-    fine = run_drop(DropConfig(**COARSE, time_step_s=2e-6), progress=False).summary["peak_force_N"]["sampled"]
-    coarse = run_drop(DropConfig(**COARSE, time_step_s=2e-5), progress=False).summary["peak_force_N"]["sampled"]
+    fine, coarse = (
+        run_drop(DropConfig(**COARSE, time_step_s=dt), progress=False).summary["peak_force_N"]["sampled"]
+        for dt in (2e-6, 2e-5)
+    )
     assert coarse == pytest.approx(fine, rel=0.02)

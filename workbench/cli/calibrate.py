@@ -21,9 +21,10 @@ summary, with each verification run's relative error against the target in perce
 ``--example`` writes its new card version into ``DIR/library`` unless ``--library`` is given, so
 trying an example never changes which card ``workbench drop`` uses.
 
-Exit status: 0 when the calibration is verified (or stopped early as asked), 2 when the
-verification (bayes: the predictive check) missed the target or the bracket found it out of reach
-(no card is written), 1 for bad input or a failed simulation.
+Exit status: 0 when the calibration is verified (or stopped early as asked); 2 for bad input (a refused
+plan, an unknown example or card), refused before anything runs, and when the verification (bayes: the
+predictive check) missed the target or the bracket found it out of reach (no card is written); 1 for a
+failed simulation or checkpoint.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from pathlib import Path
 import click
 
 from workbench.calibration.plan import METHODS, STAGES
+from workbench.cli.errors import EXIT_BAD_INPUT, EXIT_RUN_FAILED, fail
 from workbench.devices import check_device
 
 
@@ -128,8 +130,8 @@ def calibrate(plan, example, method, out_dir, stage, workers, scheduler, library
         path = example_path(example) if example else plan
         the_plan = load_plan(path, method=method)
         text = Path(path).read_text()
-    except PlanError as exc:
-        raise click.ClickException(str(exc)) from None
+    except PlanError as exc:  # a refused plan: bad input, exit 2 like every command's refusals
+        fail(EXIT_BAD_INPUT, str(exc))
     out = out_dir or Path(f"calibration-{the_plan.name}")
     if example and library is None:  # trying an example never changes the cards other commands resolve
         library = out / "library"
@@ -137,8 +139,10 @@ def calibrate(plan, example, method, out_dir, stage, workers, scheduler, library
         summary = run_calibration(the_plan, out, library=Library(library), workers=workers,
                                   scheduler=scheduler, device=device, stage=stage, progress=not quiet,
                                   plan_text=text)
-    except (PlanError, CardError, CheckpointError, PointFailed, ConnectionError) as exc:
-        raise click.ClickException(str(exc)) from None
+    except (PlanError, CardError) as exc:  # found while checking the plan against its cards: bad input
+        fail(EXIT_BAD_INPUT, str(exc))
+    except (CheckpointError, PointFailed, ConnectionError) as exc:
+        fail(EXIT_RUN_FAILED, str(exc))
     except KeyboardInterrupt:
         click.echo(f"interrupted: finished simulations are kept in {out / 'checkpoints'}; run the same "
                    "command again to resume", err=True)
