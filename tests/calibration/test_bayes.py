@@ -276,7 +276,12 @@ def test_bayes_without_uncertainty_is_refused(tmp_path):
     assert err.value.problems[0][0] == "target" and "uncertainty" in err.value.problems[0][1]
 
 
-def test_unavailable_study_and_unknown_measurement_are_refused(tmp_path):
+def test_unavailable_study_and_unknown_measurement_are_refused(tmp_path, monkeypatch):
+    from workbench.calibration import responses
+
+    monkeypatch.setitem(responses.RESPONSES, "restitution", None)
+    why = "the rebound study is not available in this build"
+    monkeypatch.setitem(responses.UNAVAILABLE, "restitution", why)
     data = plan_dict()
     data["targets"][1] = {"name": "rest", "response": "restitution", "measurement": "restitution_steel"}
     with pytest.raises(PlanError) as err:

@@ -108,11 +108,14 @@ def test_targets_against_the_card_name_the_field(target, field, words):
     assert got == field and words in msg
 
 
-def test_registry_is_one_dict_and_refuses_missing_studies():
+def test_registry_is_one_dict_and_refuses_missing_studies(monkeypatch):
     assert responses.RESPONSES["drop_force"] is responses.drop_force
-    for name, study in (("restitution", "rebound"), ("friction", "incline")):
-        with pytest.raises(ValueError, match=f"the {study} study is not available in this build"):
-            responses.response_function(name)
+    assert responses.response_function("restitution") is responses.restitution
+    assert responses.response_function("friction") is responses.friction
+    monkeypatch.setitem(responses.RESPONSES, "friction", None)
+    monkeypatch.setitem(responses.UNAVAILABLE, "friction", "the incline study is not available in this build")
+    with pytest.raises(ValueError, match="the incline study is not available in this build"):
+        responses.response_function("friction")
     with pytest.raises(ValueError, match="'bounce' is not a response"):
         responses.response_function("bounce")
     with pytest.raises(ValueError, match="quantity"):
@@ -142,3 +145,33 @@ def test_paper_all_example_takes_every_measurement_of_the_card(tmp_path, monkeyp
                       ["restitution_substrate"], ["friction_steel"], ["friction_substrate"]]
     assert runner.fn.evaluations[0][1] is responses.drop_force and runner.fn.plate_json is not None
     assert runner.target == pytest.approx(11.78) and runner.measurement_model == "sampled"
+
+
+def test_restitution_and_friction_responses_run_their_studies(monkeypatch):
+    """The registry's rebound and incline responses pass the card, surface, seed and settings to the
+    studies and read the value the target names (the studies themselves are tested in tests/rebound and
+    tests/incline; here they are replaced by recorders)."""
+    from types import SimpleNamespace
+
+    from workbench.bulk_tests import incline, rebound
+
+    seen = {}
+
+    def fake_rebound(cfg, progress=None):
+        seen["rebound"] = cfg
+        by_model = {"camera_marked_point": 0.25, "mass_centre": 0.24}
+        return SimpleNamespace(summary={"restitution_by_model": by_model, "restitution_coefficient": 0.25})
+
+    def fake_incline(cfg, progress=None):
+        seen["incline"] = cfg
+        return SimpleNamespace(summary={"friction_coefficient": 0.8})
+
+    monkeypatch.setattr(rebound, "run_rebound", fake_rebound)
+    monkeypatch.setattr(incline, "run_incline", fake_incline)
+    card = "sunflower-pot-50@3.0.0"
+    e = responses.restitution(card, {"after_impact_ms": 80.0}, 3, surface="q235-steel",
+                              measurement_model="mass_centre", device="cpu")
+    assert e == 0.24 and seen["rebound"].seed == 3 and seen["rebound"].after_impact_ms == 80.0
+    mu = responses.friction(card, {"rate_deg_s": 5.0}, 2, surface="sunflower-pot-50",
+                            measurement_model="inclinometer", device="cpu")
+    assert mu == 0.8 and seen["incline"].rate_deg_s == 5.0 and seen["incline"].surface == "sunflower-pot-50"

@@ -16,7 +16,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["QUANTITIES", "RESPONSES", "UNAVAILABLE", "drop_force", "register_response", "response_function"]
+__all__ = [
+    "QUANTITIES", "RESPONSES", "UNAVAILABLE", "drop_force", "friction", "register_response",
+    "response_function", "restitution",
+]
 
 
 def drop_force(card, settings: dict[str, Any], seed: int, *, surface: str, measurement_model: str,
@@ -28,12 +31,34 @@ def drop_force(card, settings: dict[str, Any], seed: int, *, surface: str, measu
     return float(drop_response(card, settings, seed, measurement_model, device)["response"])
 
 
-#: response name -> function (None: the study is not available in this build). The lead wires the
-#: rebound and incline studies in here.
+def restitution(card, settings: dict[str, Any], seed: int, *, surface: str, measurement_model: str,
+                device: str) -> float:
+    """The pot's restitution on ``surface`` (``workbench rebound``: the substrate is the block of the pot's
+    material), read under ``measurement_model`` (``camera_marked_point`` or ``mass_centre``)."""
+    from workbench.bulk_tests.rebound import rebound_config, run_rebound
+
+    cfg = rebound_config(**{**settings, "card": card, "plate_card": surface, "seed": seed, "device": device})
+    s = run_rebound(cfg, progress=False).summary
+    value = s["restitution_by_model"].get(measurement_model, s["restitution_coefficient"])
+    if value is None:
+        raise RuntimeError("the rebound ended before the pot left the surface; raise after_impact_ms")
+    return float(value)
+
+
+def friction(card, settings: dict[str, Any], seed: int, *, surface: str, measurement_model: str,
+             device: str) -> float:
+    """The pot's static friction on ``surface``: tan of the slide-onset angle of ``workbench incline``."""
+    from workbench.bulk_tests.incline import InclineConfig, run_incline
+
+    cfg = InclineConfig(**{**settings, "card": card, "surface": surface, "seed": seed, "device": device})
+    return float(run_incline(cfg, progress=False).summary["friction_coefficient"])
+
+
+#: response name -> function (None: the study is not available in this build)
 RESPONSES: dict[str, Callable[..., float] | None] = {
     "drop_force": drop_force,
-    "restitution": None,   # workbench rebound: restitution of the pot on `surface`
-    "friction": None,      # workbench incline: static friction of the pot on `surface`
+    "restitution": restitution,  # workbench rebound: restitution of the pot on `surface`
+    "friction": friction,  # workbench incline: static friction of the pot on `surface`
 }
 
 #: response name -> the measured quantity it is compared with (materials.card.MEASURED_QUANTITIES)
@@ -43,11 +68,8 @@ QUANTITIES: dict[str, str] = {
     "friction": "static_friction",
 }
 
-#: why a response of RESPONSES is None
-UNAVAILABLE: dict[str, str] = {
-    "restitution": "the rebound study is not available in this build",
-    "friction": "the incline study is not available in this build",
-}
+#: why a response of RESPONSES is None (every response of this build is available)
+UNAVAILABLE: dict[str, str] = {}
 
 
 def register_response(name: str, fn: Callable[..., float], quantity: str) -> None:
