@@ -14,8 +14,9 @@ most a few per cent of the impact energy, too little to give the measured differ
 pot's restitution on steel (0.18-0.27) and on substrate (0.29-0.36). A block as soft as the pot takes
 part in the impact as a body, as the real one does (docs/pot-model.md measures both).
 
-The default size is the 100 cm^3 ring knife of soil testing (inner diameter 50.46 mm, height 50 mm);
-the paper does not give its block's size.
+The default size is the 61.8 x 20 mm ring knife of soil direct-shear tests: the paper does not give its
+block's size, and the pot, about 50 mm long, lies on the block in the friction test, which the 100 cm^3
+bulk-density knife (50.46 x 50 mm) is barely wide enough for.
 """
 
 from __future__ import annotations
@@ -29,9 +30,9 @@ from geometry import fill_solid, primitives
 from workbench.drop.setup import ResolvedDrop
 from workbench.engine import SceneBuilder
 
-#: the 100 cm^3 ring knife: inner diameter and height, m
-RING_KNIFE_DIAMETER = 0.05046
-RING_KNIFE_HEIGHT = 0.050
+#: the direct-shear ring knife: inner diameter and height, m
+RING_KNIFE_DIAMETER = 0.0618
+RING_KNIFE_HEIGHT = 0.020
 SUBSTRATE_MATERIAL = "substrate"
 
 
