@@ -272,6 +272,7 @@ tolerance_pct = 5.2
 [drop]
 particle_radius_mm = 3.0
 after_impact_ms = 10.0
+rayleigh_fraction = 0.1   # the route's numbers below were read at this step
 
 """ + runfns.factors_toml("X4", "X9") + """
 [stages.surrogate]
@@ -298,7 +299,7 @@ def test_method_option_overrides_the_plan_and_stage_must_be_on_the_route(tmp_pat
 @pytest.mark.slow
 def test_sigkill_in_the_middle_of_a_batch_then_rerun_equals_uninterrupted(tmp_path):
     # Real drops of the coarse pot (R = 3 mm, about 200 spheres): bracket 2, start 3, a verification run
-    # (it misses: +5.35 %), a batch of 2, a verification run (+5.13 %, within 5.2 %): 9 simulations
+    # (it misses: +5.31 %), a batch of 2, a verification run (+5.08 %, within 5.2 %): 9 simulations
     plan = tmp_path / "tiny.toml"
     plan.write_text(TINY_PLAN)
     common = ["--method", "surrogate", "--workers", "1", "--json", "--quiet"]

@@ -122,7 +122,7 @@ def test_registry_is_one_dict_and_refuses_missing_studies(monkeypatch):
         responses.register_response("x", runfns.lin_force, "speed")
 
 
-def test_paper_all_example_takes_every_measurement_of_the_card(tmp_path, monkeypatch):
+def test_paper_all_example_takes_every_measurement_of_the_card(tmp_path):
     plan = load_plan(example_path("paper-all"))
     card = Library().resolve(plan.base_card)
     assert plan.method == "bayes"
@@ -132,18 +132,16 @@ def test_paper_all_example_takes_every_measurement_of_the_card(tmp_path, monkeyp
     for t, m in zip(targets, card.measurements, strict=True):
         assert (t.mean, t.standard_error, t.surface) == (m.mean, m.standard_error, m.surface)
         assert t.quantity == m.quantity
-    # without the rebound and incline studies the runner says which is missing
-    with pytest.raises(PlanError, match=r"targets\[2\].response: .*rebound study is not available"):
-        CalibrationRunner(plan, tmp_path / "a", library=Library(tmp_path / "lib"))
-    # with them (stand-ins here), it accepts the plan; the two drop forces share one simulation
-    monkeypatch.setitem(responses.RESPONSES, "restitution", runfns.lin_restitution)
-    monkeypatch.setitem(responses.RESPONSES, "friction", runfns.lin_restitution)
+    # the runner accepts the plan with the real studies; the two drop forces share one simulation
     runner = CalibrationRunner(plan, tmp_path / "b", library=Library(tmp_path / "lib"))
     assert isinstance(runner.fn, ResponsesSimulator)
     groups = [names for names, *_ in runner.fn.evaluations]
     assert groups == [["drop_force_steel", "drop_force_steel_stemless"], ["restitution_steel"],
                       ["restitution_substrate"], ["friction_steel"], ["friction_substrate"]]
-    assert runner.fn.evaluations[0][1] is responses.drop_force and runner.fn.plate_json is not None
+    assert [fn for _, fn, *_ in runner.fn.evaluations] == [
+        responses.drop_force, responses.restitution, responses.restitution, responses.friction,
+        responses.friction]
+    assert runner.fn.plate_json is not None
     assert runner.target == pytest.approx(11.78) and runner.measurement_model == "sampled"
 
 

@@ -174,8 +174,8 @@ def _cli(*args):
 
 
 def test_cli_json_of_a_run_that_ends_inside_the_contact():
-    # 12 ms after the touch the pot is still on the plate and has not moved up: no readout, and a note
-    r = _cli("--particle-radius-mm", "2.5", "--after-impact-ms", "12", "--json")
+    # 10 ms after the touch the pot is still on the plate and has not moved up: no readout, and a note
+    r = _cli("--particle-radius-mm", "2.5", "--after-impact-ms", "10", "--json")
     assert r.exit_code == 0, r.output
     s = json.loads(r.output)
     assert s["restitution_by_model"] == {"camera_marked_point": None, "mass_centre": None}

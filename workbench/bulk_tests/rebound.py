@@ -221,6 +221,9 @@ class ReboundReadout:
                 "camera_marked_point": r["camera_marked_point_h2_m"],
                 "mass_centre": r["mass_centre_h2_m"],
             },
+            # the mass centre's rebound, read from the surface's push (the plate's, or the block's)
+            "rebound_height_m": r["mass_centre_h2_m"],
+            "rebound_height_method": r["mass_centre_method"],
             "peak_upward_speed_ratio": r["peak_upward_speed_ratio"],
             "fall_height_m": rd.height,
             "upward_speed_m_s": r["upward_speed_m_s"],
@@ -283,6 +286,8 @@ class ReboundBlockReadout(ReboundReadout):
     def summarize(self, rd: ResolvedDrop, particles, arrays: dict, summary: dict) -> dict:
         push = surface_push(arrays, particles.pot_mass, rd.config.gravity_m_s2, rd.output_interval)
         out = super().summarize(rd, particles, {**arrays, **push}, summary)
+        # the steel plate carries the knife's held spheres, not the pot: its force readings do not apply
+        out.update(dict.fromkeys(PLATE_READINGS))
         block = getattr(self, "_block", None)
         out["substrate_block"] = None if block is None else {
             "model": "bonded particles of the pot card in a ring knife on the steel plate",
@@ -295,6 +300,12 @@ class ReboundBlockReadout(ReboundReadout):
         return out
 
 
+#: the drop summary's readings of the plate's force, which a rebound onto the block has not got
+PLATE_READINGS = (
+    "peak_force_N", "peak_time_s", "sampled_phases_N", "tekscan_phases_N", "tekscan_frame_average_phases_N",
+    "impulse_Ns", "impulse_off_sensor_Ns", "contact_duration_s", "load_duration_s", "max_sensel_pressure_Pa",
+    "sensor_saturated", "relative_error_pct", "relative_error_by_model_pct", "force_comparison",
+)
 #: the study extensions; ``workbench.drop.study`` finds them again in worker processes by module and name
 REBOUND = ReboundReadout()
 REBOUND_BLOCK = ReboundBlockReadout()

@@ -11,12 +11,17 @@ class WallRecord:
     """Base of the study records: per-output rows about one wall and the pot's motion (SI).
 
     ``wall_name``: the wall the study measures; ``particle_mass`` (n,) kg weights the pot's motion;
-    ``keys``: the names of the per-output rows, filled by the subclass's ``on_output``.
+    ``keys``: the names of the per-output rows, filled by the subclass's ``on_output``; ``pot_bonds``: the
+    pot's bonds are the scene's first ``pot_bonds`` bonds (None: all of them), so a scene with another
+    bonded body (the substrate block) counts the pot's alone.
     """
 
-    def __init__(self, wall_name: str, particle_mass: np.ndarray, keys: tuple[str, ...]) -> None:
+    def __init__(
+        self, wall_name: str, particle_mass: np.ndarray, keys: tuple[str, ...], pot_bonds: int | None = None
+    ) -> None:
         self.wall_name = wall_name
         self.mass = np.asarray(particle_mass, dtype=np.float64).reshape(-1)
+        self.pot_bonds = pot_bonds
         self._wall: int | None = None
         self.rows: dict[str, list] = {k: [] for k in keys}
 
@@ -31,13 +36,13 @@ class WallRecord:
         return self._wall if self._wall is not None else list(frame.wall_names).index(self.wall_name)
 
     def record_pot(self, frame) -> np.ndarray:
-        """Append the pot's ``com_position`` m, ``com_velocity`` m/s (3,) and ``bonds_intact`` count;
+        """Append the pot's ``com_position`` m, ``com_velocity`` m/s (3,) and its ``bonds_intact`` count;
         returns its momentum (3,) kg m/s."""
         m = self.mass
         momentum = m @ np.asarray(frame.particle_velocity, dtype=np.float64)
         self.rows["com_velocity"].append(momentum / m.sum())
         self.rows["com_position"].append(m @ np.asarray(frame.particle_position, dtype=np.float64) / m.sum())
-        self.rows["bonds_intact"].append(int(np.count_nonzero(frame.bond_intact)))
+        self.rows["bonds_intact"].append(int(np.count_nonzero(frame.bond_intact[: self.pot_bonds])))
         return momentum
 
 
@@ -69,12 +74,13 @@ class DropRecord(WallRecord):
         particle_mass: np.ndarray,
         wall_name: str = "plate",
         tracked: np.ndarray | None = None,
+        pot_bonds: int | None = None,
     ) -> None:
         keys = ("time", "normal_force", "peak_normal_force", "impulse", "sensel_impulse",
                 "impulse_off_sensor", "com_position", "com_velocity", "momentum", "bonds_intact")
         if tracked is not None:
             keys += ("tracked_position", "tracked_velocity", "angular_velocity")
-        super().__init__(wall_name, particle_mass, keys)
+        super().__init__(wall_name, particle_mass, keys, pot_bonds)
         self.binner = binner
         self.normal = binner.normal
         self.tracked = None if tracked is None else np.asarray(tracked, dtype=np.int64).reshape(-1)

@@ -248,7 +248,10 @@ def run_replicate(
     pot_mass = np.zeros(len(model.particle_mass))  # the record follows the pot alone
     pot_mass[: len(particles.radius)] = model.particle_mass[: len(particles.radius)]
     record = DropRecord(
-        SenselBinner(spec, centre=(0.0, 0.0, 0.0), normal=PLATE_NORMAL), pot_mass, tracked=tracked
+        SenselBinner(spec, centre=(0.0, 0.0, 0.0), normal=PLATE_NORMAL),
+        pot_mass,
+        tracked=tracked,
+        pot_bonds=len(particles.bond_pairs),  # the pot's bonds come first (a study's bodies after them)
     )
     observers: list = [record]
     writer = recorder = None
