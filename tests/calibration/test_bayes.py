@@ -41,7 +41,7 @@ def plan_dict(force_response: str = "lin_force", stages: dict | None = None, **o
     data = {
         "name": "linear-bayes",
         "base_card": "sunflower-pot-50@3.0.0",
-        "new_version": "3.1.0",
+        "new_version": "3.9.0",
         "method": "bayes",
         "factors": [{"name": n, "path": runfns.FACTORS[n][0], "low": runfns.FACTORS[n][1],
                      "high": runfns.FACTORS[n][2]} for n in ("X2", "X4")],

@@ -84,7 +84,7 @@ def test_desirability_multi_trades_off_by_importance():
 def test_doe_route_with_two_targets_verifies_every_target(tmp_path):
     force = 12.0 + 3.0 * 0.3 - 0.4
     data = {
-        "name": "two-targets", "base_card": "sunflower-pot-50@3.0.0", "new_version": "3.1.0",
+        "name": "two-targets", "base_card": "sunflower-pot-50@3.0.0", "new_version": "3.9.0",
         "factors": [{"name": n, "path": runfns.FACTORS[n][0], "low": runfns.FACTORS[n][1],
                      "high": runfns.FACTORS[n][2]} for n in ("X2", "X4", "X9")],
         "targets": [

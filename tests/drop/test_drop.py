@@ -105,7 +105,7 @@ def _paper_scene(pos, rad, pairs, density, speed, time_step):
         shear_stiffness=0.85e6,
         normal_strength=2.25e4,
         shear_strength=2.25e4,
-        radius=1.542e-3,
+        radius=1.32e-3,  # card 3.1.0
     )
     b.add_plane_wall("plate", steel, point=(0, 0, 0), normal=(0, 0, 1))
     # the drop's instability bound (its contacts reach 0.57 R* at R = 1 mm); it changes no force

@@ -147,9 +147,9 @@ def test_replicate_seeds_turn_the_lattice_but_keep_the_mass():
 
 def test_in_memory_card_is_used_as_given():
     lib = Library()
-    card = lib.resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="3.0.1", note="test")
+    card = lib.resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="3.1.1", note="test")
     rd = resolve(DropConfig(card=card, particle_radius_mm=2.5), lib)
-    assert rd.pot.ref == "sunflower-pot-50@3.0.1" and rd.pot.bond.radius.value == 1.4e-3
+    assert rd.pot.ref == "sunflower-pot-50@3.1.1" and rd.pot.bond.radius.value == 1.4e-3
     assert rd.measurement_model == "tekscan" and rd.target_force == 11.78
     cfg = DropConfig(card=card)
     assert pickle.loads(pickle.dumps(cfg)) == cfg  # the calibration ships configs to worker processes

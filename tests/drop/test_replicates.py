@@ -17,13 +17,13 @@ SHORT = dict(particle_radius_mm=2.5, after_impact_ms=10.0)  # one 100 Hz frame a
 
 
 def test_replicates_run_in_workers_with_an_in_memory_card(tmp_path):
-    card = Library().resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="3.0.1", note="test")
+    card = Library().resolve("sunflower-pot-50").derive({"bond.radius": 1.4e-3}, version="3.1.1", note="test")
     cfg = DropConfig(card=card, replicates=2, workers=2, **SHORT)
     res = run_drop(cfg, out=tmp_path / "r.h5", progress=False)
     assert [p.name for p in res.out] == ["r-1.h5", "r-2.h5"] and all(p.exists() for p in res.out)
     reps = res.replicates
     assert [r["seed"] for r in reps] == [0, 1]
-    assert all(r["card"] == "sunflower-pot-50@3.0.1" for r in reps)  # the derived card reached the workers
+    assert all(r["card"] == "sunflower-pot-50@3.1.1" for r in reps)  # the derived card reached the workers
     assert reps[0]["lattice_turn_deg"] == 0.0 and reps[1]["lattice_turn_deg"] > 0.0
     stats = res.summary["replicates"]["statistics"]["peak_force_N"]["instantaneous"]
     values = [r["peak_force_N"]["instantaneous"] for r in reps]
@@ -47,7 +47,7 @@ def test_cli_prints_json_and_a_table(tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)  # stdout carries the JSON only
     assert set(summary["peak_force_N"]) == {"instantaneous", "sampled", "tekscan", "tekscan_frame_average"}
-    assert summary["card"] == "sunflower-pot-50@3.0.0" and summary["target_N"] == 11.78
+    assert summary["card"] == "sunflower-pot-50@3.1.0" and summary["target_N"] == 11.78
     # the headline compares under the model the card's calibration matched, the target's model beside it
     assert (summary["measurement_model"], summary["target_measurement_model"]) == ("sampled", "tekscan")
     errors = summary["relative_error_by_model_pct"]

@@ -74,7 +74,7 @@ def test_automatic_time_step_is_a_rayleigh_fraction(device):
 
 
 def test_run_outputs_and_observers(device):
-    sim = _block(device, n=2)
+    sim = _block(device, n=2, options=EngineOptions(time_step=2.5e-6))  # 100 steps per output
     calls = []
 
     class Obs:

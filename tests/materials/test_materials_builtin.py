@@ -24,6 +24,7 @@ def test_no_builtin_problems(builtin):
         ("sunflower-pot-50", "1.0.0", "builtin"),
         ("sunflower-pot-50", "2.0.0", "builtin"),
         ("sunflower-pot-50", "3.0.0", "builtin"),
+        ("sunflower-pot-50", "3.1.0", "builtin"),
     ]
 
 
@@ -158,6 +159,6 @@ def test_builtin_hashes_are_stable(builtin):
     # released hashes: results files record them, so a schema change must not move them
     assert pot.content_hash == "ad9452a9e05c4420c781d25a54c08785a633305404f52ca6f8e04eb5b872d685"
     latest = Library(lib.user_dir).resolve("sunflower-pot-50")
-    assert latest.version == "3.0.0" and latest.content_hash not in (pot.content_hash, steel.content_hash)
+    assert latest.version == "3.1.0" and latest.content_hash not in (pot.content_hash, steel.content_hash)
     assert len(pot.content_hash) == 64 and pot.content_hash != steel.content_hash
     assert math.isfinite(pot.get("bond.stiffness"))

@@ -39,13 +39,15 @@ def test_list_text_and_json(run):
     out = run("list").output
     assert re.search(rf"^{POT}@1.0.0\s+builtin\s+ad9452a9e05c$", out, re.M)  # not the latest any more
     assert re.search(rf"^{POT}@2.0.0\s+builtin\s+c41a3825302b$", out, re.M)
-    assert re.search(rf"^{POT}@3.0.0\s+builtin\s+[0-9a-f]{{12}}\s+\(latest\)$", out, re.M)
+    assert re.search(rf"^{POT}@3.0.0\s+builtin\s+e8810e6fa9ad$", out, re.M)
+    assert re.search(rf"^{POT}@3.1.0\s+builtin\s+[0-9a-f]{{12}}\s+\(latest\)$", out, re.M)
     data = json.loads(run("list", "--json").output)
     assert {(c["name"], c["version"], c["origin"]) for c in data["cards"]} == {
         ("q235-steel", "1.0.0", "builtin"),
         (POT, "1.0.0", "builtin"),
         (POT, "2.0.0", "builtin"),
         (POT, "3.0.0", "builtin"),
+        (POT, "3.1.0", "builtin"),
     }
     assert data["problems"] == [] and data["library"] == str(run.lib_dir)
 
@@ -147,7 +149,7 @@ def test_diff_of_the_two_builtin_pots_is_the_particle_model_and_notes(run):
 
 def test_export_formats(run, tmp_path):
     as_json = json.loads(run("export", POT, "--format", "json").output)
-    assert as_json["bond"]["radius"]["value"] == 1.542e-3
+    assert as_json["bond"]["radius"]["value"] == 1.32e-3  # the latest, 3.1.0
     assert "bond.radius" in run("export", POT, "--format", "table").output
     snippet = run("export", POT, "--format", "lammps").output
     assert "pair_style granular" in snippet and "bond_style bpm/rotational" in snippet

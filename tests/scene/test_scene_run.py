@@ -43,7 +43,7 @@ def test_two_spheres_and_a_plate(tmp_path, device):
 
     # outputs every 0.002 s over 0.02 s, plus t = 0; times are whole steps
     dt = r.time_step
-    assert dt == pytest.approx(summary["time_step_s"], rel=0) and 0 < dt < 1e-4
+    assert dt == pytest.approx(summary["time_step_s"], rel=0) and 0 < dt < 0.002 / 10
     np.testing.assert_allclose(r.time, r.step * dt, rtol=1e-12)
     assert r.time[0] == 0.0 and r.output_count == summary["output_count"] >= 11
     assert r.step[-1] == summary["step_count"] and np.all(np.diff(r.step) > 0)

@@ -314,5 +314,5 @@ def test_example_scenes_are_valid():
         spec = load_spec(path)
         assert spec.simulation.duration > 0
     pot = load_spec(folder / "pot_drop.toml")
-    assert pot.materials["pot"].card == "sunflower-pot-50@2.0.0" and pot.interactions == []
+    assert pot.materials["pot"].card == "sunflower-pot-50@3.1.0" and pot.interactions == []
     assert pot.bodies[0].velocity == (0.0, 0.0, -2.62)

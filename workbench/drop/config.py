@@ -13,7 +13,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from materials import MaterialCard
-from workbench.defaults import STUDY_RAYLEIGH_FRACTION
+from workbench.defaults import RAYLEIGH_FRACTION
 from workbench.devices import check_device
 
 #: The paper's reference test (docs/architecture.md, reference test), used where a card is silent.
@@ -95,7 +95,7 @@ class DropConfig(BaseModel):
     time_step_s: float | None = Field(
         default=None, gt=0.0, le=1e-2, description="None: engine's automatic step"
     )
-    rayleigh_fraction: float = Field(default=STUDY_RAYLEIGH_FRACTION, gt=0.0, le=1.0)
+    rayleigh_fraction: float = Field(default=RAYLEIGH_FRACTION, gt=0.0, le=1.0)
     max_overlap_ratio: float = Field(
         default=1.0,
         gt=0.0,

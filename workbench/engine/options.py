@@ -2,6 +2,8 @@
 
 from dataclasses import dataclass
 
+from workbench.defaults import RAYLEIGH_FRACTION
+
 DAMPING_MODES = ("edem", "no_attraction")
 ROLLING_MODES = ("edem", "rvd", "none")
 
@@ -27,7 +29,8 @@ class EngineOptions:
     time_step: s, or None for ``rayleigh_fraction`` x Rayleigh step of the smallest particle, also bounded
         by 1/10 of the Hertz contact time at the fastest initial speed and 1/20 of the shortest bond
         oscillation period (see ``workbench.engine.timestep``).
-    rayleigh_fraction: fraction of the Rayleigh step (0 < f <= 1; EDEM users typically take 0.1-0.3).
+    rayleigh_fraction: fraction of the Rayleigh step (0 < f <= 1; default 0.3, ``workbench.defaults``;
+        EDEM users typically take 0.2-0.4).
     damping: "edem" (default): EDEM's damping, the total normal force may turn attractive while the
         spheres separate - this is what EDEM does and what makes its beta give the input restitution;
         "no_attraction": the total normal force is clipped at zero (the realised restitution is then
@@ -43,7 +46,7 @@ class EngineOptions:
     """
 
     time_step: float | None = None
-    rayleigh_fraction: float = 0.1
+    rayleigh_fraction: float = RAYLEIGH_FRACTION
     damping: str = "edem"
     rolling: str = "edem"
     neighbor_skin: float | None = None

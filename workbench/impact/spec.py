@@ -60,7 +60,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from workbench.defaults import STUDY_RAYLEIGH_FRACTION
+from workbench.defaults import RAYLEIGH_FRACTION
 from workbench.devices import check_device
 
 
@@ -254,7 +254,7 @@ class SimulationSpec(BaseModel):
     after_impact_ms: float = Field(default=20.0, gt=0.0, le=10_000.0, description="simulated after touch")
     output_interval_ms: float = Field(default=0.2, gt=0.0, le=1000.0)
     time_step_s: float | None = Field(default=None, gt=0.0, le=1e-2)
-    rayleigh_fraction: float = Field(default=STUDY_RAYLEIGH_FRACTION, gt=0.0, le=1.0)
+    rayleigh_fraction: float = Field(default=RAYLEIGH_FRACTION, gt=0.0, le=1.0)
     damping: Literal["edem", "no_attraction"] = "edem"
     rolling: Literal["edem", "rvd", "none"] = "edem"
     gravity_m_s2: float = Field(default=9.81, gt=0.0, le=100.0)

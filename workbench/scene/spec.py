@@ -25,6 +25,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from workbench.defaults import RAYLEIGH_FRACTION
 from workbench.devices import check_device
 from workbench.scene.arrays import (
     MAX_LISTED,
@@ -75,7 +76,8 @@ class SimulationSpec(_Model):
         "Fixed time step; absent: automatic (fraction of the Rayleigh step)", "s", gt=0.0, default=None
     )
     rayleigh_fraction: quantity(
-        "Automatic time step as a fraction of the Rayleigh step", "", gt=0.0, le=1.0, default=0.1
+        "Automatic time step as a fraction of the Rayleigh step", "", gt=0.0, le=1.0,
+        default=RAYLEIGH_FRACTION,
     )
     gravity: vector("Gravitational acceleration", "m/s^2", default=(0.0, 0.0, -9.81))
     output_interval: quantity(
