@@ -70,8 +70,7 @@ def measured(test: str, card) -> tuple[float, float]:
         return card.target.value * (1 - DROP_TOLERANCE), card.target.value * (1 + DROP_TOLERANCE)
     quantity = "restitution" if test.startswith("rebound") else "static_friction"
     surface = "q235-steel" if test.endswith("steel") else card.name
-    m = next(m for m in card.measurements if m.quantity == quantity and m.surface == surface)
-    return tuple(m.range)
+    return tuple(card.measurement(quantity, surface).range)
 
 
 def markdown(report: dict) -> str:
