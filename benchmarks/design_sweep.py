@@ -2,7 +2,11 @@
 `run_design` with at most half its simulations (issue 21, the Must on one dimension).
 
     python benchmarks/design_sweep.py --out /tmp/design-sweep [--radius-mm 3] [--angles 16] [--budget 8]
-        [--heights-mm 200] [--tilts-deg 0 15] [--objective peak_force_N] [--workers 2] [--json FILE]
+        [--heights-mm 100 200 300 400] [--tilts-deg 0] [--objective ground_peak_force_N] [--seed 0]
+        [--workers 2] [--json FILE]
+
+The defaults are the question `docs/design.md` ("One dimension") reports: four upright drops over the
+example's heights, the least mean landing force, upright in all of them.
 
 The question is the shipped example's sequence (`workbench/design/examples/duckbill.toml`: the pot falls
 into the CLOSED sample duckbill, the jaws open 30 ms after the touch at 300 deg/s to the design's jaw
@@ -268,9 +272,9 @@ def main(argv=None) -> None:
     ap.add_argument("--radius-mm", type=float, default=3.0)
     ap.add_argument("--angles", type=int, default=16)
     ap.add_argument("--budget", type=int, default=8)
-    ap.add_argument("--heights-mm", type=float, nargs="+", default=[200.0])
-    ap.add_argument("--tilts-deg", type=float, nargs="+", default=[0.0, 15.0])
-    ap.add_argument("--objective", default="peak_force_N")
+    ap.add_argument("--heights-mm", type=float, nargs="+", default=[100.0, 200.0, 300.0, 400.0])
+    ap.add_argument("--tilts-deg", type=float, nargs="+", default=[0.0])
+    ap.add_argument("--objective", default="ground_peak_force_N")
     ap.add_argument("--max-ms", type=float, default=1000.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
