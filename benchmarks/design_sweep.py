@@ -152,22 +152,6 @@ def run(args) -> dict:
     sweep_cpu, sweep_wall = cpu_seconds() - cpu, time.perf_counter() - wall
     direction = spec.objectives[0].resolved_direction
     best = best_of(table, direction)
-    if args.sweep_only:
-        return {
-            "question": data,
-            "sweep": [{k: v for k, v in t.items() if k != "rows"} for t in table],
-            "sweep_rows": {t["jaw_angle_deg"]: t["rows"] for t in table},
-            "sweep_best": best,
-            "sweep_simulations": sum(t["runs"] for t in table),
-            "sweep_cpu_s": sweep_cpu,
-            "sweep_wall_s": sweep_wall,
-        }
-
-    cpu, wall = cpu_seconds(), time.perf_counter()
-    result = run_design(spec, out / "design", workers=args.workers, progress=False, record_best=False)
-    design_cpu, design_wall = cpu_seconds() - cpu, time.perf_counter() - wall
-    found = result.best
-    label = spec.objectives[0].label
     report = {
         "question": data,
         "sweep": [{k: v for k, v in t.items() if k != "rows"} for t in table],
@@ -176,6 +160,16 @@ def run(args) -> dict:
         "sweep_simulations": sum(t["runs"] for t in table),
         "sweep_cpu_s": sweep_cpu,
         "sweep_wall_s": sweep_wall,
+    }
+    if args.sweep_only:
+        return report
+
+    cpu, wall = cpu_seconds(), time.perf_counter()
+    result = run_design(spec, out / "design", workers=args.workers, progress=False, record_best=False)
+    design_cpu, design_wall = cpu_seconds() - cpu, time.perf_counter() - wall
+    found = result.best
+    label = spec.objectives[0].label
+    report |= {
         "design_best": None
         if found is None
         else {
@@ -224,9 +218,7 @@ def print_report(r: dict) -> None:
     )
     print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
 
-    def f(v, fmt):
-        return "-" if v is None else format(v, fmt)
-
+    f = _fmt
     for t in r["sweep"]:
         print(
             f"| {t['jaw_angle_deg']:.1f} | {f(t['objective'], '.3f')} | {f(t['peak_force_N'], '.2f')} | "

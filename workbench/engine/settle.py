@@ -86,6 +86,24 @@ def rotation_angle(reference, current, weights) -> float:
     return float(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)))
 
 
+class _PoseReference:
+    """The pose at the first output of a window: ``measure(x, centre)`` the best-fit rotation (rad) of
+    the spheres ``x`` (n,3) from it and the distance (m) of the mass centre from its centre (the first
+    call sets it); ``restart(x, centre)`` starts the next window from this pose."""
+
+    def __init__(self):
+        self.ref = None  # (positions, mass centre)
+
+    def restart(self, x, centre) -> None:
+        self.ref = (np.array(x, dtype=np.float64), centre)
+
+    def measure(self, x, centre, mass) -> tuple[float, float]:
+        if self.ref is None:
+            self.restart(x, centre)
+        ref, c0 = self.ref
+        return rotation_angle(ref, x, mass), float(np.linalg.norm(centre - c0))
+
+
 class _Window:
     """Outputs (time, ok) of a level test; ``held(hold)``: ok at every output of the last ``hold`` s."""
 
@@ -214,7 +232,7 @@ class RestCriterion:
                 f"RestCriterion turn and move must both be > 0 or both None, got {turn!r}, {move!r}"
             )
         self.turn, self.move = turn, move
-        self._ref = None
+        self._pose = _PoseReference()
         if not (speed > 0.0 and spin > 0.0):
             raise ValueError(f"RestCriterion speed and spin must be > 0, got {speed!r}, {spin!r}")
         if not hold >= 0.0:
@@ -240,13 +258,10 @@ class RestCriterion:
             x = np.array(frame.particle_position[sel], dtype=np.float64)
             mass = self.model.particle_mass[sel]
             centre = mass @ x / mass.sum()
-            if self._ref is None:
-                self._ref = (x, centre)
-            turn = rotation_angle(self._ref[0], x, mass)
-            move = float(np.linalg.norm(centre - self._ref[1]))
+            turn, move = self._pose.measure(x, centre, mass)
             ok = turn <= self.turn and move <= self.move
             if not ok:
-                self._ref = (x, centre)
+                self._pose.restart(x, centre)
             self.last.update(turn=turn, move=move)
         self._window.add(frame.time, ok)
         self._now = frame.time
@@ -305,7 +320,7 @@ class QuietCriterion:
             if value is not None and not value > 0.0:
                 raise ValueError(f"QuietCriterion {name} must be > 0 or None, got {value!r}")
         self.turn, self.move, self.pose_until = turn, move, pose_until
-        self._ref = None  # (positions, mass centre) at the first output of the current window
+        self._pose = _PoseReference()
         self._pose_last: dict = {}
         self._now_output = -np.inf
         self._prev_impulse = None  # (w,3) every wall's cumulative impulse at the previous output
@@ -353,7 +368,7 @@ class QuietCriterion:
             slow = speed <= self.speed or load <= self.flight
             ok = slow and load <= self.load and broken == 0 and ratio_max <= self.bond_ratio
             self._now_output = frame.time
-            self._held = self._plane_load(frame, t0) <= self.flight
+            self._held = self._plane_load(frame, t0, weight) <= self.flight
             ok = self._pose_holds(x, centre) and ok
         else:
             ratio_max = (
@@ -362,7 +377,7 @@ class QuietCriterion:
         self._prev = (frame.time, impulse.copy(), intact.copy())
         self._prev_impulse = np.array(frame.wall_impulse, dtype=np.float64).reshape(-1, 3)
         if not ok:  # a window starting at the next output measures the pose from here
-            self._ref = (np.array(x, dtype=np.float64), centre)
+            self._pose.restart(x, centre)
         self._window.add(frame.time, ok)
         self._now = frame.time
         self.last = {
@@ -374,14 +389,11 @@ class QuietCriterion:
             **self._pose_last,
         }
 
-    def _plane_load(self, frame, t0: float) -> float:
-        """The plane walls' mean force on the body over the interval from ``t0`` / its weight."""
-        model = self.model
-        planes = [k for k, w in enumerate(model.walls) if w.kind == "plane"]
+    def _plane_load(self, frame, t0: float, weight: float) -> float:
+        """The plane walls' mean force on the body over the interval from ``t0`` / its ``weight`` (N)."""
+        planes = [k for k, w in enumerate(self.model.walls) if w.kind == "plane"]
         if not planes or self._prev_impulse is None:
             return 0.0
-        sel = slice(None) if self.ids is None else self.ids
-        weight = float(np.linalg.norm(model.d_external_force.numpy()[sel].sum(axis=0)))
         now = np.asarray(frame.wall_impulse, dtype=np.float64)[planes].sum(axis=0)
         before = self._prev_impulse[planes].sum(axis=0)
         force = float(np.linalg.norm(now - before)) / (frame.time - t0)
@@ -393,12 +405,8 @@ class QuietCriterion:
             return True
         if self.pose_until is not None and self._now_output > self.pose_until and self._held:
             return True
-        if self._ref is None:
-            self._ref = (np.array(x, dtype=np.float64), centre)
-        ref, c0 = self._ref
         mass = self.model.particle_mass if self.ids is None else self.model.particle_mass[self.ids]
-        turn = rotation_angle(ref, x, mass)
-        move = float(np.linalg.norm(centre - c0))
+        turn, move = self._pose.measure(x, centre, mass)
         self._pose_last = {"turn": turn, "move": move}
         return (self.turn is None or turn <= self.turn) and (self.move is None or move <= self.move)
 
